@@ -1,0 +1,151 @@
+"""YAML loading (safe), ``extends:`` overlays, ``--set`` overrides and readable errors."""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+from typing import Any
+
+import yaml
+from pydantic import ValidationError
+
+
+class ConfigError(ValueError):
+    """Invalid configuration; the message names the YAML path, the value and what is allowed."""
+
+
+def deep_merge(base: dict, overlay: dict) -> dict:
+    """``overlay`` over ``base``; nested mappings merge, a changed ``kind`` replaces the section."""
+    out = copy.deepcopy(base)
+    for key, value in overlay.items():
+        if (isinstance(value, dict) and isinstance(out.get(key), dict)
+                and value.get("kind", out[key].get("kind")) == out[key].get("kind")):
+            out[key] = deep_merge(out[key], value)
+        else:
+            out[key] = copy.deepcopy(value)
+    return out
+
+
+def read_yaml(path: str | Path, _seen: tuple = ()) -> dict:
+    """Read a YAML mapping, resolving ``extends: other.yaml`` (relative to the file) recursively."""
+    path = Path(path).resolve()
+    if path in _seen:
+        raise ConfigError(f"extends: cycle through {path}")
+    try:
+        with open(path) as fh:
+            data = yaml.safe_load(fh) or {}
+    except FileNotFoundError:
+        raise ConfigError(f"config file not found: {path}") from None
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML: {exc}") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: the top level must be a mapping, got {type(data).__name__}")
+    base = data.pop("extends", None)
+    if base is not None:
+        bases = base if isinstance(base, list) else [base]
+        merged: dict = {}
+        for b in bases:
+            merged = deep_merge(merged, read_yaml(path.parent / b, _seen + (path,)))
+        data = deep_merge(merged, data)
+    return data
+
+
+def apply_overrides(data: dict, overrides: list[str]) -> dict:
+    """Apply ``dotted.key=value`` overrides; values are parsed as YAML scalars/flow values."""
+    data = copy.deepcopy(data)
+    for item in overrides:
+        if "=" not in item:
+            raise ConfigError(f"--set {item!r}: expected dotted.key=value")
+        key, raw = item.split("=", 1)
+        try:
+            value = yaml.safe_load(raw)
+        except yaml.YAMLError as exc:
+            raise ConfigError(f"--set {key}: value {raw!r} is not valid YAML: {exc}") from None
+        parts = key.strip().split(".")
+        node = data
+        for part in parts[:-1]:
+            nxt = node.get(part)
+            if nxt is None:
+                nxt = node[part] = {}
+            if not isinstance(nxt, dict):
+                raise ConfigError(f"--set {key}: {part!r} is not a mapping")
+            node = nxt
+        node[parts[-1]] = value
+    return data
+
+
+def _yaml_path(loc: tuple, data: Any) -> tuple[str, Any, Any]:
+    """Turn a pydantic error location into a YAML path, dropping union tags; returns
+    (path, the offending value or a marker, the parent mapping)."""
+    parts, node, parent = [], data, None
+    missing = object()
+    for item in loc:
+        if isinstance(node, dict) and item in node:
+            parent, node = node, node[item]
+            parts.append(str(item))
+        elif isinstance(node, (list, tuple)) and isinstance(item, int) and item < len(node):
+            parent, node = node, node[item]
+            parts.append(f"[{item}]")
+        elif isinstance(node, dict) and node.get("kind") == item:
+            continue  # the discriminator tag pydantic inserts into the location
+        else:
+            parts.append(str(item))
+            parent, node = node, missing
+    path = ".".join(parts).replace(".[", "[")
+    return path, (None if node is missing else node), parent
+
+
+def _allowed_keys(model_cls, loc: tuple, data: dict) -> list[str] | None:
+    """Field names of the model at ``loc``'s parent, for 'unknown key' messages."""
+    from typing import get_args
+
+    cls, node = model_cls, data
+    for item in loc[:-1]:
+        if isinstance(node, dict) and node.get("kind") == item and item not in (cls.model_fields if cls else {}):
+            continue
+        if cls is None or item not in cls.model_fields:
+            return None
+        ann = cls.model_fields[item].annotation
+        node = node.get(item) if isinstance(node, dict) else None
+        candidates = [a for a in (get_args(ann) or (ann,)) if hasattr(a, "model_fields")]
+        if not candidates:
+            for a in get_args(ann):
+                candidates += [b for b in get_args(a) if hasattr(b, "model_fields")]
+        kind = node.get("kind") if isinstance(node, dict) else None
+        match = [c for c in candidates if "kind" in c.model_fields and c.model_fields["kind"].default == kind]
+        cls = (match or candidates or [None])[0]
+    return sorted(cls.model_fields) if cls is not None else None
+
+
+def format_validation_error(exc: ValidationError, data: dict, model_cls) -> str:
+    lines = [f"invalid configuration ({exc.error_count()} error{'s' if exc.error_count() > 1 else ''}):"]
+    for err in exc.errors():
+        path, value, _ = _yaml_path(err["loc"], data)
+        msg = err["msg"]
+        if err["type"] == "extra_forbidden":
+            allowed = _allowed_keys(model_cls, err["loc"], data)
+            msg = f"unknown key {err['loc'][-1]!r}" + (f"; allowed keys: {', '.join(allowed)}" if allowed else "")
+        elif err["type"] == "union_tag_invalid":
+            path, value = f"{path}.kind", (value or {}).get("kind") if isinstance(value, dict) else value
+            msg = f"unknown kind; allowed kinds: {err['ctx']['expected_tags']}"
+        elif err["type"] == "missing":
+            msg = "required key is missing"
+        shown = "" if err["type"] == "missing" else f" = {value!r}"
+        lines.append(f"  {path}{shown}: {msg}")
+    return "\n".join(lines)
+
+
+def validate_config(data: dict, registry=None):
+    """Validate a raw mapping into a ``RunConfig``; raises :class:`ConfigError`."""
+    from sphkit.config.model import run_config_model
+
+    model = run_config_model(registry)
+    try:
+        return model.model_validate(data)
+    except ValidationError as exc:
+        raise ConfigError(format_validation_error(exc, data, model)) from None
+
+
+def load_config(path: str | Path, overrides: list[str] = (), registry=None):
+    """Read, overlay and validate a YAML config file."""
+    return validate_config(apply_overrides(read_yaml(path), list(overrides)), registry)

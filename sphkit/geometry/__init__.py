@@ -1,0 +1,1 @@
+"""Geometry: particle lattices for fluid regions and wall layers."""

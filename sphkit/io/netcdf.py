@@ -1,0 +1,404 @@
+"""netCDF4 output of SPH runs: one file per run, appended frame by frame.
+
+Layout of a run file (CF-1.8 style, all quantities in SI units)::
+
+    dimensions:  time = UNLIMITED, particle = n, spatial = dim
+    coordinates: time(time)          float64  "s"   simulation time
+                 particle(particle)  int64    "1"   permanent particle id 0..n-1
+                 spatial(spatial)    int64    "1"   axis index 0..dim-1, attribute axes = "x y[ z]"
+    per frame:   position(time, particle, spatial)  float64 "m"
+                 velocity(time, particle, spatial)  float64 "m s-1"
+                 density(time, particle)            float64 "kg m-3"
+                 pressure(time, particle)           float64 "Pa"
+                 ... any extra field, e.g. lost(time, particle) int8
+    diagnostics: kinetic_energy(time) "J", total_mass(time) "kg", max_speed(time) "m s-1",
+                 n_lost(time) int64 "1", dt(time) "s", ... extra diagnostics float64 "1"
+    static:      e.g. mass(particle) "kg", tag(particle) int8
+
+In 2-D runs extensive quantities (mass, kinetic energy) are per unit depth (kg m-1, J m-1);
+the ``units`` attributes keep the 3-D names for simplicity.
+
+The file is written with netCDF4-python rather than xarray because xarray cannot append along
+a dimension. :meth:`RunWriter.write_frame` calls ``Dataset.sync()`` after every frame, so a run
+that is killed keeps every finished frame and its file stays readable with :func:`open_run`.
+
+HDF5 file locking
+-----------------
+HDF5 (>= 1.10) takes an exclusive ``flock`` on a file opened for writing, so another process
+cannot open a live run's file for reading ("unable to lock file, errno = 11"), and locking fails
+outright on some network file systems. This module therefore sets
+``HDF5_USE_FILE_LOCKING=FALSE`` (unless the environment already sets it) *before* importing
+netCDF4. HDF5 reads the variable whenever it opens a file, so this also takes effect if netCDF4
+was imported earlier. Readers must only read frames the writer has synced, which is what the
+unlimited ``time`` length reported at open time guarantees.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("HDF5_USE_FILE_LOCKING", "FALSE")
+
+import datetime as _dt  # noqa: E402
+import json  # noqa: E402
+from collections.abc import Mapping, Sequence  # noqa: E402
+from pathlib import Path  # noqa: E402
+from typing import Any  # noqa: E402
+
+import netCDF4  # noqa: E402
+import numpy as np  # noqa: E402
+import xarray as xr  # noqa: E402
+
+__all__ = [
+    "DEFAULT_METADATA",
+    "DEFAULT_FIELDS",
+    "DEFAULT_DIAGNOSTICS",
+    "RunWriter",
+    "open_run",
+    "open_runs",
+]
+
+#: ``name -> (units, long_name)`` for the variables sphkit knows about.
+DEFAULT_METADATA: dict[str, tuple[str, str]] = {
+    # per-frame fields
+    "position": ("m", "particle position"),
+    "velocity": ("m s-1", "particle velocity"),
+    "density": ("kg m-3", "particle density"),
+    "pressure": ("Pa", "particle pressure"),
+    "lost": ("1", "1 where the particle has left the domain"),
+    "kgc_fallback": ("1", "1 where the kernel gradient correction fell back to the uncorrected kernel"),
+    # diagnostics
+    "kinetic_energy": ("J", "total kinetic energy (J m-1 in 2-D)"),
+    "total_mass": ("kg", "total particle mass (kg m-1 in 2-D)"),
+    "max_speed": ("m s-1", "maximum particle speed"),
+    "n_lost": ("1", "number of particles that have left the domain"),
+    "dt": ("s", "time step"),
+    # static
+    "mass": ("kg", "particle mass (kg m-1 in 2-D)"),
+    "tag": ("1", "particle type tag"),
+}
+
+DEFAULT_FIELDS: tuple[str, ...] = ("position", "velocity", "density", "pressure")
+DEFAULT_DIAGNOSTICS: tuple[str, ...] = ("kinetic_energy", "total_mass", "max_speed", "n_lost", "dt")
+
+# Per-frame fields whose layout is known up front: name -> (vector?, dtype). Their variables are
+# created in the constructor; any other field is created at its first write from the array given.
+_KNOWN_FIELD_LAYOUT: dict[str, tuple[bool, np.dtype]] = {
+    "position": (True, np.dtype("f8")),
+    "velocity": (True, np.dtype("f8")),
+    "density": (False, np.dtype("f8")),
+    "pressure": (False, np.dtype("f8")),
+    "lost": (False, np.dtype("i1")),
+    "kgc_fallback": (False, np.dtype("i1")),
+}
+_INT_DIAGNOSTICS = frozenset({"n_lost"})
+_AXIS_LABELS = ("x", "y", "z")
+_COORDS = ("time", "particle", "spatial")
+# Attributes that CF requires to have the data type of their variable.
+_TYPED_ATTRS = frozenset({"flag_values", "flag_masks", "valid_min", "valid_max", "valid_range"})
+_TIME_CHUNK = 512
+
+
+def _attr_value(value: Any) -> Any:
+    """Convert a Python value to something netCDF can store as an attribute."""
+    if isinstance(value, (bool, np.bool_)):
+        return int(value)
+    if isinstance(value, (str, int, float, np.integer, np.floating)):
+        return value
+    if isinstance(value, np.ndarray) and value.dtype.kind in "iuf":
+        return value
+    if isinstance(value, Path):
+        return str(value)
+    return json.dumps(value, default=str)
+
+
+class RunWriter:
+    """Write one SPH run to a netCDF4 file, one frame at a time.
+
+    Parameters
+    ----------
+    path:
+        Output file; parent directories are created. An existing file is overwritten.
+    n_particles:
+        Number of particles ``n`` (fixed for the run; ids are ``0..n-1``).
+    dim:
+        Number of spatial dimensions (1, 2 or 3).
+    static:
+        Time-independent per-particle arrays, each of shape ``(n,)`` or ``(n, dim)``, e.g.
+        ``{"mass": m, "tag": tag}`` with ``m`` in kg (kg m-1 in 2-D).
+    attrs:
+        Global attributes (run configuration). Strings, ints and floats are stored as is,
+        bools as 0/1, anything else (dicts, lists) as JSON text.
+    fields:
+        Names of the per-frame particle fields passed to :meth:`write_frame`. Known names have
+        fixed layouts (``position``/``velocity``: ``(n, dim)`` float64 in m and m s-1;
+        ``density``: ``(n,)`` float64 in kg m-3; ``pressure``: ``(n,)`` float64 in Pa;
+        ``lost``/``kgc_fallback``: ``(n,)`` int8). Other names take shape and dtype from the
+        first array written: ``(n,)`` -> ``(time, particle)``, ``(n, dim)`` ->
+        ``(time, particle, spatial)``.
+    diagnostics:
+        Names of the per-frame scalar diagnostics. float64, except ``n_lost`` (int64).
+        Units: kinetic_energy J, total_mass kg, max_speed m s-1, n_lost 1, dt s; others 1.
+    metadata:
+        ``name -> (units, long_name)`` merged over :data:`DEFAULT_METADATA`. Names not in
+        either get units ``"1"`` and their name as long_name.
+    static_attrs:
+        ``name -> {attribute: value}`` extra attributes for static variables, e.g.
+        ``{"tag": {"flag_values": [0, 1, 2], "flag_meanings": "fluid wall inlet"}}``.
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike,
+        n_particles: int,
+        dim: int,
+        static: Mapping[str, np.ndarray],
+        attrs: Mapping[str, Any],
+        fields: Sequence[str] = DEFAULT_FIELDS,
+        diagnostics: Sequence[str] = DEFAULT_DIAGNOSTICS,
+        metadata: Mapping[str, tuple[str, str]] | None = None,
+        static_attrs: Mapping[str, Mapping[str, Any]] | None = None,
+    ) -> None:
+        n_particles = int(n_particles)
+        dim = int(dim)
+        if n_particles < 1:
+            raise ValueError(f"n_particles must be >= 1, got {n_particles}")
+        if dim not in (1, 2, 3):
+            raise ValueError(f"dim must be 1, 2 or 3, got {dim}")
+        self.path = Path(path)
+        self.n_particles = n_particles
+        self.dim = dim
+        self.fields = tuple(fields)
+        self.diagnostics = tuple(diagnostics)
+        self._metadata = {**DEFAULT_METADATA, **(metadata or {})}
+        self._n_frames = 0
+
+        names = [*_COORDS, *self.fields, *self.diagnostics, *static]
+        duplicates = sorted({name for name in names if names.count(name) > 1})
+        if duplicates:
+            raise ValueError(f"variable names used more than once: {duplicates}")
+        unknown_attrs = set(static_attrs or {}) - set(static)
+        if unknown_attrs:
+            raise ValueError(f"static_attrs given for unknown static variables: {sorted(unknown_attrs)}")
+
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._ds = netCDF4.Dataset(self.path, mode="w", format="NETCDF4")
+        try:
+            self._define(static, attrs, static_attrs or {})
+            self._ds.sync()
+        except BaseException:
+            self._ds.close()
+            raise
+
+    # -- definition ---------------------------------------------------------------------------
+
+    def _meta(self, name: str) -> tuple[str, str]:
+        return self._metadata.get(name, ("1", name))
+
+    def _create(self, name: str, dtype: np.dtype, dims: tuple[str, ...], chunks=None):
+        units, long_name = self._meta(name)
+        var = self._ds.createVariable(name, dtype, dims, chunksizes=chunks)
+        var.units = units
+        var.long_name = long_name
+        return var
+
+    def _field_dims(self, vector: bool) -> tuple[tuple[str, ...], tuple[int, ...]]:
+        if vector:
+            return ("time", "particle", "spatial"), (1, self.n_particles, self.dim)
+        return ("time", "particle"), (1, self.n_particles)
+
+    def _define(self, static, attrs, static_attrs) -> None:
+        ds, n, dim = self._ds, self.n_particles, self.dim
+        ds.createDimension("time", None)
+        ds.createDimension("particle", n)
+        ds.createDimension("spatial", dim)
+
+        time = ds.createVariable("time", "f8", ("time",), chunksizes=(_TIME_CHUNK,))
+        time.units = "s"
+        time.long_name = "simulation time"
+        time.axis = "T"
+        particle = ds.createVariable("particle", "i8", ("particle",))
+        particle.units = "1"
+        particle.long_name = "permanent particle id"
+        particle[:] = np.arange(n, dtype=np.int64)
+        spatial = ds.createVariable("spatial", "i8", ("spatial",))
+        spatial.units = "1"
+        spatial.long_name = "spatial axis index"
+        spatial.axes = " ".join(_AXIS_LABELS[:dim])
+        spatial[:] = np.arange(dim, dtype=np.int64)
+
+        for name in self.fields:
+            if name in _KNOWN_FIELD_LAYOUT:
+                vector, dtype = _KNOWN_FIELD_LAYOUT[name]
+                dims, chunks = self._field_dims(vector)
+                self._create(name, dtype, dims, chunks)
+
+        for name in self.diagnostics:
+            dtype = np.dtype("i8") if name in _INT_DIAGNOSTICS else np.dtype("f8")
+            self._create(name, dtype, ("time",), (_TIME_CHUNK,))
+
+        for name, values in static.items():
+            arr = np.asarray(values)
+            if arr.shape == (n,):
+                dims = ("particle",)
+            elif arr.shape == (n, dim):
+                dims = ("particle", "spatial")
+            else:
+                raise ValueError(
+                    f"static {name!r}: expected shape {(n,)} or {(n, dim)}, got {arr.shape}"
+                )
+            if arr.dtype == np.bool_:
+                arr = arr.astype(np.int8)
+            var = self._create(name, arr.dtype, dims)
+            for key, value in static_attrs.get(name, {}).items():
+                if key in _TYPED_ATTRS:
+                    value = np.asarray(value, dtype=arr.dtype)
+                var.setncattr(key, _attr_value(value))
+            var[:] = arr
+
+        for key, value in attrs.items():
+            ds.setncattr(key, _attr_value(value))
+        ds.Conventions = "CF-1.8"
+        if "title" not in attrs:
+            ds.title = "sphkit SPH run"
+        stamp = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+        created = f"{stamp}: created by sphkit.io.netcdf.RunWriter"
+        ds.history = f"{created}\n{attrs['history']}" if "history" in attrs else created
+        try:
+            import sphkit
+
+            ds.sphkit_version = str(sphkit.__version__)
+        except Exception:  # noqa: BLE001 - version stamp is best effort
+            pass
+
+    # -- writing ------------------------------------------------------------------------------
+
+    @property
+    def n_frames(self) -> int:
+        """Number of frames written so far."""
+        return self._n_frames
+
+    def _check_field(self, name: str, value: Any) -> np.ndarray:
+        n, dim = self.n_particles, self.dim
+        arr = np.asarray(value)
+        if arr.dtype == np.bool_:
+            arr = arr.astype(np.int8)
+        if name in self._ds.variables:
+            var = self._ds.variables[name]
+            expected = (n, dim) if var.ndim == 3 else (n,)
+            if arr.shape != expected:
+                raise ValueError(f"field {name!r}: expected shape {expected}, got {arr.shape}")
+            if not np.can_cast(arr.dtype, var.dtype, casting="same_kind"):
+                raise TypeError(f"field {name!r}: cannot store {arr.dtype} data in a {var.dtype} variable")
+        elif arr.shape not in ((n,), (n, dim)):
+            raise ValueError(
+                f"field {name!r}: expected shape {(n,)} or {(n, dim)}, got {arr.shape}"
+            )
+        return arr
+
+    def write_frame(
+        self, time: float, fields: Mapping[str, np.ndarray], diagnostics: Mapping[str, float]
+    ) -> int:
+        """Append one frame and sync it to disk; return the frame's index.
+
+        ``time`` is the simulation time in s. ``fields`` must hold exactly the names given
+        to the constructor, each array in particle-id order; ``diagnostics`` likewise.
+        Raises ValueError on missing/unexpected names or a wrong array shape (the message
+        names the field, the expected and the actual shape).
+        """
+        if not self._ds.isopen():
+            raise ValueError(f"RunWriter for {self.path} is closed")
+        for kind, given, declared in (
+            ("field", fields, self.fields),
+            ("diagnostic", diagnostics, self.diagnostics),
+        ):
+            missing = [name for name in declared if name not in given]
+            extra = [name for name in given if name not in declared]
+            if missing or extra:
+                raise ValueError(f"{kind}s: missing {missing}, not declared {extra}")
+        # Validate everything before writing anything, so a bad call leaves no partial frame.
+        arrays = {name: self._check_field(name, fields[name]) for name in self.fields}
+
+        i = self._n_frames
+        for name, arr in arrays.items():
+            if name not in self._ds.variables:
+                dims, chunks = self._field_dims(arr.ndim == 2)
+                self._create(name, arr.dtype, dims, chunks)
+            self._ds.variables[name][i] = arr
+        for name in self.diagnostics:
+            self._ds.variables[name][i] = diagnostics[name]
+        # Written last: a frame whose time is set is complete.
+        self._ds.variables["time"][i] = float(time)
+        self._ds.sync()
+        self._n_frames = i + 1
+        return i
+
+    def close(self) -> None:
+        """Close the file (idempotent)."""
+        if self._ds.isopen():
+            self._ds.close()
+
+    def __enter__(self) -> RunWriter:
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        state = "open" if self._ds.isopen() else "closed"
+        return (
+            f"RunWriter({str(self.path)!r}, n_particles={self.n_particles}, dim={self.dim}, "
+            f"n_frames={self._n_frames}, {state})"
+        )
+
+
+def _label_spatial(ds: xr.Dataset) -> xr.Dataset:
+    if "spatial" not in ds.coords:
+        return ds
+    attrs = dict(ds["spatial"].attrs)
+    axes = str(attrs.get("axes", " ".join(_AXIS_LABELS[: ds.sizes["spatial"]]))).split()
+    attrs["long_name"] = "spatial axis"
+    return ds.assign_coords(spatial=("spatial", axes, attrs))
+
+
+def open_run(path: str | os.PathLike) -> xr.Dataset:
+    """Open a run file as a lazily loaded :class:`xarray.Dataset`.
+
+    The ``spatial`` coordinate is labelled ``"x"``, ``"y"`` (, ``"z"``), so components are
+    selected with ``ds.position.sel(spatial="x")``. Works on a file whose writer is still open
+    or was killed: the dataset holds every frame synced before the call. Close the dataset
+    (or use it as a context manager) when done.
+    """
+    ds = xr.open_dataset(path, engine="netcdf4", decode_timedelta=False)
+    return _label_spatial(ds)
+
+
+def open_runs(paths: Sequence[str | os.PathLike], variant_names: Sequence[str]) -> xr.Dataset:
+    """Open several runs and concatenate them along a new ``variant`` dimension.
+
+    Runs are aligned with an outer join: differing particle counts or time axes are padded
+    with NaN (integer variables then become float). Global attributes that differ between
+    runs are dropped.
+    """
+    paths = list(paths)
+    variant_names = [str(name) for name in variant_names]
+    if len(paths) != len(variant_names):
+        raise ValueError(f"{len(paths)} paths but {len(variant_names)} variant names")
+    if not paths:
+        raise ValueError("open_runs needs at least one path")
+    datasets = [open_run(path) for path in paths]
+    try:
+        combined = xr.concat(
+            datasets,
+            dim=xr.DataArray(variant_names, dims="variant", name="variant"),
+            data_vars="all",
+            coords="different",
+            compat="equals",
+            join="outer",
+            combine_attrs="drop_conflicts",
+        )
+    except BaseException:
+        for ds in datasets:
+            ds.close()
+        raise
+    return combined

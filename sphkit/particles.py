@@ -1,0 +1,77 @@
+"""Particle state as a structure of float64 arrays, and the particle tags.
+
+Per-particle arrays are 1-D ``(n,)`` or ``(dim, n)`` (one contiguous row per component). The
+engine reorders every array together by cell; ``pid`` keeps each particle's permanent id.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+# Tags (int8). Walls of every boundary model are non-fluid tags; LOST marks a fluid particle
+# that left the domain: it is frozen, counted and reported, never dropped.
+FLUID = 0
+DUMMY = 1
+REPULSIVE = 2
+INLET = 3
+INACTIVE = 4
+LOST = 5
+
+TAG_NAMES = {FLUID: "fluid", DUMMY: "dummy", REPULSIVE: "repulsive", INLET: "inlet",
+             INACTIVE: "inactive", LOST: "lost"}
+
+
+class ParticleArrays:
+    """Named per-particle arrays that are permuted together.
+
+    >>> pa = ParticleArrays(dim=2, n=3)
+    >>> pa.add("rho", np.ones(3)); pa.rho.shape
+    (3,)
+    """
+
+    def __init__(self, dim: int, n: int):
+        self.dim = dim
+        self.n = n
+        self._fields: dict[str, np.ndarray] = {}
+        self._scratch: dict[tuple, np.ndarray] = {}
+
+    def add(self, name: str, array: np.ndarray) -> np.ndarray:
+        if array.shape[-1] != self.n:
+            raise ValueError(f"array {name!r} has {array.shape[-1]} particles, expected {self.n}")
+        self._fields[name] = np.ascontiguousarray(array)
+        return self._fields[name]
+
+    def zeros(self, name: str, vector: bool = False, dtype=np.float64) -> np.ndarray:
+        shape = (self.dim, self.n) if vector else (self.n,)
+        return self.add(name, np.zeros(shape, dtype=dtype))
+
+    def __getattr__(self, name):
+        try:
+            return self.__dict__["_fields"][name]
+        except KeyError:
+            raise AttributeError(name) from None
+
+    def __contains__(self, name):
+        return name in self._fields
+
+    def names(self):
+        return list(self._fields)
+
+    def permute(self, perm: np.ndarray) -> None:
+        """Reorder every array so that new index k holds old particle ``perm[k]``."""
+        for name, arr in self._fields.items():
+            key = (arr.shape, arr.dtype.str)
+            out = self._scratch.pop(key, None)
+            if out is None:
+                out = np.empty_like(arr)
+            np.take(arr, perm, axis=arr.ndim - 1, out=out)
+            self._fields[name] = out
+            self._scratch[key] = arr
+
+    def in_id_order(self, name: str) -> np.ndarray:
+        """A copy of array ``name`` ordered by permanent id, with the particle axis first."""
+        arr = self._fields[name]
+        pid = self._fields["pid"]
+        out = np.empty_like(arr)
+        out[..., pid] = arr
+        return out.T.copy() if out.ndim == 2 else out

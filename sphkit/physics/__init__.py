@@ -1,0 +1,1 @@
+"""Built-in physics components, one module per slot. Each module is a plugin."""

@@ -1,0 +1,114 @@
+"""Equations of state (slot ``eos``).
+
+Jitted functions take ``(rho, ep)`` where ``ep`` is the runtime tuple from
+:meth:`EquationOfState.params`. An integral exponent is passed as an integer so that numba
+evaluates ``x ** gamma`` by repeated multiplication (a runtime float power was ~20× slower).
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar, Literal
+
+from numba import njit
+from pydantic import Field
+
+from sphkit.config.base import Component
+from sphkit.plugins import hookimpl
+
+JIT = dict(cache=True, error_model="numpy", fastmath=False, inline="always")
+
+
+class EquationOfState(Component):
+    """Base of every equation of state."""
+
+    slot: ClassVar[str] = "eos"
+
+    rho0: float = Field(1000.0, gt=0, description="reference density ρ0 [kg m-3]")
+    c0: float | Literal["auto"] = Field(
+        "auto",
+        description="reference sound speed c0 [m s-1], or 'auto' = c0_factor × the case's "
+        "expected maximum speed",
+    )
+    c0_factor: float = Field(10.0, gt=1.0, description="c0 / expected maximum speed when c0 is 'auto' [-]")
+
+    def sound_speed(self, expected_speed: float) -> float:
+        """The resolved c0 [m s-1] for a case whose expected maximum speed is given [m s-1]."""
+        if self.c0 == "auto":
+            return self.c0_factor * expected_speed
+        return float(self.c0)
+
+    def params(self, c0: float) -> tuple:
+        raise NotImplementedError
+
+    #: names of the jitted ``pressure(rho, ep)`` and ``density(p, ep)`` in this module
+    pressure_name: ClassVar[str] = ""
+    density_name: ClassVar[str] = ""
+
+    def pressure(self, rho, c0: float):
+        """p(ρ) [Pa] for a scalar or array ρ [kg m-3] (Python-side helper)."""
+        import numpy as np
+
+        f = globals()[self.pressure_name]
+        ep = self.params(c0)
+        return np.vectorize(lambda r: f(r, ep), otypes=[float])(rho)
+
+    def density(self, p, c0: float):
+        """ρ(p) [kg m-3], the inverse of :meth:`pressure` (Python-side helper)."""
+        import numpy as np
+
+        f = globals()[self.density_name]
+        ep = self.params(c0)
+        return np.vectorize(lambda x: f(x, ep), otypes=[float])(p)
+
+
+@njit(**JIT)
+def tait_pressure(rho, ep):
+    # p = B ((ρ/ρ0)^γ − 1); ep = (ρ0, B, γ, c0)
+    return ep[1] * ((rho / ep[0]) ** ep[2] - 1.0)
+
+
+@njit(**JIT)
+def tait_density(p, ep):
+    return ep[0] * (p / ep[1] + 1.0) ** (1.0 / ep[2])
+
+
+class Tait(EquationOfState):
+    """Tait (Cole) equation p = B[(ρ/ρ0)^γ − 1], B = ρ0 c0²/γ (Monaghan 1994, JCP 110:399,
+    eq. 4.2; Batchelor 1967)."""
+
+    kind: Literal["tait"] = "tait"
+    gamma: float = Field(7.0, ge=1.0, le=15.0, description="polytropic exponent γ [-]")
+    pressure_name: ClassVar[str] = "tait_pressure"
+    density_name: ClassVar[str] = "tait_density"
+
+    def params(self, c0):
+        g = int(self.gamma) if float(self.gamma).is_integer() else float(self.gamma)
+        return (float(self.rho0), float(self.rho0) * c0 * c0 / float(self.gamma), g, float(c0))
+
+
+@njit(**JIT)
+def linear_pressure(rho, ep):
+    # p = c0² (ρ − ρ0); ep = (ρ0, c0², c0)
+    return ep[1] * (rho - ep[0])
+
+
+@njit(**JIT)
+def linear_density(p, ep):
+    return ep[0] + p / ep[1]
+
+
+class Linear(EquationOfState):
+    """Linear (γ = 1) equation p = c0²(ρ − ρ0), e.g. Morris, Fox & Zhu (1997) JCP 136:214."""
+
+    kind: Literal["linear"] = "linear"
+    pressure_name: ClassVar[str] = "linear_pressure"
+    density_name: ClassVar[str] = "linear_density"
+
+    def params(self, c0):
+        return (float(self.rho0), float(c0) * float(c0), float(c0))
+
+
+@hookimpl
+def sphkit_add_components(registry):
+    registry.add(Tait)
+    registry.add(Linear)

@@ -1,0 +1,139 @@
+"""From a validated config to a step plan: derived scales, the scene's particles, and the
+compiled passes it needs (and only those).
+
+Every physical parameter derives from here, from ``case.dx`` and the components: h, mass,
+c0, the lattice, the cell grid and the time step. Nothing downstream recomputes them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sphkit.codegen import load_generated
+from sphkit.config.model import SLOTS
+from sphkit.particles import DUMMY, FLUID, TAG_NAMES
+
+
+@dataclass(frozen=True)
+class Scales:
+    """Derived parameters of a scene (SI units)."""
+
+    dim: int
+    dx: float  #: particle spacing [m]
+    h: float  #: smoothing length [m]
+    support_radius: float  #: kernel support [m]
+    mass: float  #: particle mass ρ0 dx^d [kg m^(3−d)]
+    rho0: float  #: reference density [kg m-3]
+    c0: float  #: reference sound speed [m s-1]
+    gravity: tuple[float, ...]  #: [m s-2]
+    nu: float  #: equivalent kinematic viscosity [m² s-1]
+    wall_layers: int
+    depth: float  #: reference depth H [m]
+    dt0: float  #: the first time step [s]
+
+
+@dataclass
+class Plan:
+    """The resolved components, scales, initial particles and the list of stages."""
+
+    components: dict
+    scales: Scales
+    geometry: object
+    pass_source: object
+    stages: list[tuple[str, str]] = field(default_factory=list)
+
+    def compile(self):
+        """Import (or build, once per component combination) the generated pass module."""
+        ps = self.pass_source
+        return load_generated(ps.source, ps.dependencies, prefix="wcsph")
+
+    def describe(self) -> str:
+        s = self.scales
+        g = self.geometry
+        lines = ["components:"]
+        for slot in SLOTS:
+            comp = self.components[slot]
+            params = comp.model_dump(exclude={"kind"})
+            lines.append(f"  {slot:<11} {comp.kind:<22} {params}")
+        lines += [
+            "scales:",
+            f"  dx = {s.dx:g} m, h = {s.h:g} m, support = {s.support_radius:g} m, "
+            f"mass = {s.mass:g} kg/m^{3 - s.dim}",
+            f"  rho0 = {s.rho0:g} kg/m3, c0 = {s.c0:g} m/s, g = {list(s.gravity)} m/s2, "
+            f"nu_equiv = {s.nu:.3g} m2/s, first dt = {s.dt0:.3g} s",
+            f"  particles: {g.fluid.shape[1]} fluid, {g.walls.shape[1]} wall "
+            f"({s.wall_layers} layers)",
+            "step plan:",
+        ]
+        lines += [f"  {i + 1}. {name}: {what}" for i, (name, what) in enumerate(self.stages)]
+        return "\n".join(lines)
+
+
+def components_of(config) -> dict:
+    return {slot: getattr(config, slot) for slot in SLOTS}
+
+
+def build_plan(config) -> Plan:
+    """Resolve a ``RunConfig`` into a :class:`Plan` (no compilation yet)."""
+    from sphkit.physics.wcsph import generate
+
+    comps = components_of(config)
+    case, kernel, eos = comps["case"], comps["kernel"], comps["eos"]
+    boundary, visc, integ = comps["boundary"], comps["viscosity"], comps["integrator"]
+    dim = case.dim
+    dx = float(case.dx)
+    h = kernel.h_factor * dx
+    support = kernel.support * h
+    c0 = eos.sound_speed(case.expected_speed())
+    nu = visc.kinematic_viscosity(h, c0, dim)
+    layers = boundary.n_layers(support, dx)
+    g = case.gravity_vector()
+    scales = Scales(
+        dim=dim, dx=dx, h=h, support_radius=support, mass=eos.rho0 * dx**dim, rho0=eos.rho0,
+        c0=c0, gravity=g, nu=nu, wall_layers=layers, depth=case.reference_depth(),
+        dt0=integ.time_step(h, c0, 0.0, math.hypot(*g), nu),
+    )
+    geometry = case.build(layers)
+    pass_source = generate(comps, dim)
+    stages = [("neighbours", f"cell list (cells ≥ {support:g} m) by counting sort; particles reordered by cell")]
+    stages += pass_source.passes
+    stages.append((
+        "integrate", f"{integ.kind}: {integ.evaluations_per_step} rate evaluation(s) per step, "
+        + (f"fixed dt = {integ.dt:g} s" if integ.dt else
+           f"adaptive dt (cfl {integ.cfl}, force {integ.force_factor}"
+           + (f", viscous {integ.viscous_factor}" if nu > 0 else "") + ")"),
+    ))
+    if getattr(boundary, "clamp", False):
+        stages.append(("wall clamp", "wall density kept ≥ ρ0 after each update"))
+    stages.append(("output", f"netCDF frame every {config.output.every:g} s"))
+    return Plan(comps, scales, geometry, pass_source, stages)
+
+
+def initial_particles(plan: Plan):
+    """The initial :class:`~sphkit.particles.ParticleArrays`: fluid then walls, hydrostatic
+    pressure p = ρ0 g (depth) and the density that the EOS gives for it."""
+    from sphkit.particles import ParticleArrays
+
+    s, geo = plan.scales, plan.geometry
+    eos = plan.components["eos"]
+    nf, nw = geo.fluid.shape[1], geo.walls.shape[1]
+    n = nf + nw
+    pa = ParticleArrays(s.dim, n)
+    pa.add("pos", np.hstack([geo.fluid, geo.walls]).astype(np.float64))
+    pa.zeros("vel", vector=True)
+    g = math.hypot(*s.gravity)
+    p = s.rho0 * g * np.concatenate([geo.fluid_depth, geo.wall_depth])
+    pa.add("rho", eos.density(p, s.c0).astype(np.float64))
+    pa.add("p", p.astype(np.float64))
+    pa.add("mass", np.full(n, s.mass))
+    pa.add("tag", np.concatenate([np.full(nf, FLUID, np.int8), np.full(nw, DUMMY, np.int8)]))
+    pa.add("pid", np.arange(n, dtype=np.int64))
+    pa.zeros("drho")
+    pa.zeros("acc", vector=True)
+    return pa
+
+
+__all__ = ["Scales", "Plan", "build_plan", "initial_particles", "TAG_NAMES"]

@@ -1,0 +1,1 @@
+"""Analysis: metrics of a run against reference data and analytic solutions."""

@@ -1,0 +1,69 @@
+"""Metrics of a run (an :func:`sphkit.open_run` Dataset) used by validation and reports."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sphkit.particles import FLUID
+
+
+def _fluid(ds):
+    return ds.tag.values == FLUID
+
+
+def front_position(ds, band: float | None = None) -> np.ndarray:
+    """x [m] of the rightmost fluid particle on the floor (y < ``band``, default 3 dx), per frame."""
+    dx = float(ds.attrs["scale_dx"])
+    band = 3.0 * dx if band is None else band
+    fl = _fluid(ds)
+    pos = ds.position.values[:, fl, :]
+    lost = ds.lost.values[:, fl].astype(bool)
+    x = np.where((pos[..., 1] < band) & ~lost, pos[..., 0], -np.inf)
+    return x.max(axis=1)
+
+
+def interp_reference(T_ref, Z_ref, T):
+    """Linear interpolation of a reference curve at times T (NaN outside its range)."""
+    return np.interp(T, T_ref, Z_ref, left=np.nan, right=np.nan)
+
+
+def hydrostatic_errors(ds, frame: int, depth: float, gravity: float = 9.81, rho0: float = 1000.0,
+                       margin_dx: float = 3.0, tank_width: float | None = None) -> dict:
+    """Pressure error (p − ρ0 g (H − y)) / (ρ0 g H) over fluid particles of one frame.
+
+    ``interior``: particles more than ``margin_dx``·dx from the free surface and from the walls
+    (x = 0, x = tank_width, y = 0); ``below_surface``: every particle more than margin below the
+    surface. Returns L1 and L∞ of both, the maximum speed [m s-1] and the surface drift [m]
+    (the mean height of the top particle row relative to its initial height).
+    """
+    dx = float(ds.attrs["scale_dx"])
+    fl = _fluid(ds)
+    pos = ds.position.values[frame][fl]
+    p = ds.pressure.values[frame][fl]
+    x, y = pos[:, 0], pos[:, 1]
+    err = (p - rho0 * gravity * (depth - y)) / (rho0 * gravity * depth)
+    m = margin_dx * dx
+    below = y < depth - m
+    interior = below & (y > m) & (x > m)
+    if tank_width is not None:
+        interior &= x < tank_width - m
+    pos0 = ds.position.values[0][fl]
+    top0 = pos0[:, 1] > pos0[:, 1].max() - 0.5 * dx
+    drift = float(np.mean(pos[top0, 1]) - np.mean(pos0[top0, 1]))
+    vel = ds.velocity.values[frame][fl]
+    return {
+        "L1_interior": float(np.abs(err[interior]).mean()),
+        "Linf_interior": float(np.abs(err[interior]).max()),
+        "L1_below_surface": float(np.abs(err[below]).mean()),
+        "Linf_below_surface": float(np.abs(err[below]).max()),
+        "max_speed": float(np.sqrt((vel**2).sum(axis=1)).max()),
+        "surface_drift": drift,
+        "n_interior": int(interior.sum()),
+    }
+
+
+def particles_inside_walls(ds, frame: int, tank_width: float) -> int:
+    """Number of fluid particles inside the wall region (x < 0, x > tank_width or y < 0)."""
+    fl = _fluid(ds)
+    pos = ds.position.values[frame][fl]
+    return int(np.sum((pos[:, 0] < 0) | (pos[:, 0] > tank_width) | (pos[:, 1] < 0)))

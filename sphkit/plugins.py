@@ -71,7 +71,7 @@ def make_plugin_manager(load_entry_points: bool = True, extra_plugins=()) -> plu
     if load_entry_points:
         pm.load_setuptools_entrypoints(ENTRY_POINT_GROUP)
     for plugin in extra_plugins:
-        pm.register(plugin)
+        pm.register(plugin, name=getattr(plugin, "__name__", None) or type(plugin).__qualname__)
     return pm
 
 

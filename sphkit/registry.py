@@ -53,8 +53,13 @@ def build_registry(pm) -> Registry:
     registration is attributed to its provider."""
     from sphkit.plugins import _provider_name
 
+    from sphkit.plugins import BUILTIN_PLUGINS
+
     reg = Registry()
-    for plugin in pm.get_plugins():
+    order = {name: k for k, name in enumerate(BUILTIN_PLUGINS)}
+    # deterministic: built-ins in their listed order, then the others by name
+    plugins = sorted(pm.get_plugins(), key=lambda p: (order.get(pm.get_name(p), len(order)), str(pm.get_name(p))))
+    for plugin in plugins:
         hook = getattr(plugin, "sphkit_add_components", None)
         if hook is None:
             continue

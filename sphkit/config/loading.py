@@ -88,6 +88,8 @@ def _yaml_path(loc: tuple, data: Any) -> tuple[str, Any, Any]:
             parts.append(f"[{item}]")
         elif isinstance(node, dict) and node.get("kind") == item:
             continue  # the discriminator tag pydantic inserts into the location
+        elif node is not missing and not isinstance(node, (dict, list, tuple)):
+            break  # past a scalar: the rest are pydantic's union member labels
         else:
             parts.append(str(item))
             parent, node = node, missing
@@ -118,7 +120,7 @@ def _allowed_keys(model_cls, loc: tuple, data: dict) -> list[str] | None:
 
 
 def format_validation_error(exc: ValidationError, data: dict, model_cls) -> str:
-    lines = [f"invalid configuration ({exc.error_count()} error{'s' if exc.error_count() > 1 else ''}):"]
+    entries: dict[str, list[str]] = {}
     for err in exc.errors():
         path, value, _ = _yaml_path(err["loc"], data)
         msg = err["msg"]
@@ -131,7 +133,12 @@ def format_validation_error(exc: ValidationError, data: dict, model_cls) -> str:
         elif err["type"] == "missing":
             msg = "required key is missing"
         shown = "" if err["type"] == "missing" else f" = {value!r}"
-        lines.append(f"  {path}{shown}: {msg}")
+        msgs = entries.setdefault(f"{path}{shown}", [])
+        if msg not in msgs:
+            msgs.append(msg)
+    n = len(entries)
+    lines = [f"invalid configuration ({n} error{'s' if n > 1 else ''}):"]
+    lines += [f"  {where}: {' or '.join(msgs)}" for where, msgs in entries.items()]
     return "\n".join(lines)
 
 

@@ -7,7 +7,7 @@ evaluates ``x ** gamma`` by repeated multiplication (a runtime float power was ~
 
 from __future__ import annotations
 
-from typing import ClassVar, Literal
+from typing import Annotated, ClassVar, Literal
 
 from numba import njit
 from pydantic import Field
@@ -24,7 +24,7 @@ class EquationOfState(Component):
     slot: ClassVar[str] = "eos"
 
     rho0: float = Field(1000.0, gt=0, description="reference density ρ0 [kg m-3]")
-    c0: float | Literal["auto"] = Field(
+    c0: Annotated[float, Field(gt=0)] | Literal["auto"] = Field(
         "auto",
         description="reference sound speed c0 [m s-1], or 'auto' = c0_factor × the case's "
         "expected maximum speed",

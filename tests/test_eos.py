@@ -1,0 +1,163 @@
+"""Equations of state (sphkit.physics.eos): Tait and Linear, their inverses and parameters."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from sphkit.physics.eos import Linear, Tait, linear_density, linear_pressure, tait_density, tait_pressure
+
+C0 = 25.0
+RHO0 = 1000.0
+
+# (eos, B = the pressure scale) for every equation tested
+EOSES = [
+    pytest.param(Tait(gamma=7), id="tait-7"),
+    pytest.param(Tait(gamma=7.5), id="tait-7.5"),
+    pytest.param(Tait(gamma=1), id="tait-1"),
+    pytest.param(Tait(gamma=3, rho0=1.2), id="tait-3-air"),
+    pytest.param(Linear(), id="linear"),
+    pytest.param(Linear(rho0=850.0), id="linear-850"),
+]
+
+
+def pressure_scale(eos, c0) -> float:
+    """B: ρ0 c0²/γ for Tait, ρ0 c0² for Linear (γ = 1)."""
+    gamma = eos.gamma if isinstance(eos, Tait) else 1.0
+    return eos.rho0 * c0 * c0 / gamma
+
+
+@pytest.mark.parametrize("eos", EOSES)
+@settings(deadline=None, max_examples=200)
+@given(frac=st.floats(-0.5, 5.0), c0=st.floats(1.0, 200.0))
+def test_pressure_of_density_of_p_is_p(eos, frac, c0):
+    B = pressure_scale(eos, c0)
+    p = frac * B
+    rho = eos.density(p, c0)
+    assert rho > 0
+    back = float(eos.pressure(rho, c0))
+    assert abs(back - p) <= 1e-9 * max(abs(p), B), (p, rho, back)
+
+
+@pytest.mark.parametrize("eos", EOSES)
+@settings(deadline=None, max_examples=200)
+@given(ratio=st.floats(0.9, 1.1), c0=st.floats(1.0, 200.0))
+def test_density_of_pressure_of_rho_is_rho_near_rho0(eos, ratio, c0):
+    rho = ratio * eos.rho0
+    back = float(eos.density(eos.pressure(rho, c0), c0))
+    assert back == pytest.approx(rho, rel=1e-9)
+
+
+@pytest.mark.parametrize("eos", EOSES)
+def test_pressure_values(eos):
+    c0 = C0
+    B = pressure_scale(eos, c0)
+    assert float(eos.pressure(eos.rho0, c0)) == 0.0
+    assert float(eos.density(0.0, c0)) == pytest.approx(eos.rho0, rel=1e-15)
+    gamma = eos.gamma if isinstance(eos, Tait) else 1.0
+    for ratio in (0.95, 1.0, 1.01, 1.1):
+        expected = B * (ratio**gamma - 1.0)
+        assert float(eos.pressure(ratio * eos.rho0, c0)) == pytest.approx(expected, rel=1e-12, abs=1e-12 * B)
+    # dp/dρ at ρ0 is c0² (the sound speed is c0)
+    d = 1e-6 * eos.rho0
+    slope = (float(eos.pressure(eos.rho0 + d, c0)) - float(eos.pressure(eos.rho0 - d, c0))) / (2 * d)
+    assert slope == pytest.approx(c0 * c0, rel=1e-6)
+    # monotone increasing
+    rhos = np.linspace(0.8, 1.2, 41) * eos.rho0
+    assert np.all(np.diff(eos.pressure(rhos, c0)) > 0)
+
+
+@pytest.mark.parametrize("eos", EOSES)
+def test_vectorised_helpers(eos):
+    rhos = np.array([[0.99, 1.0], [1.01, 1.05]]) * eos.rho0
+    p = eos.pressure(rhos, C0)
+    assert p.shape == (2, 2)
+    np.testing.assert_allclose(eos.density(p, C0), rhos, rtol=1e-12)
+
+
+@pytest.mark.parametrize("gamma", [1, 2, 7, 7.5, 1.4, 15])
+def test_tait_params(gamma):
+    eos = Tait(gamma=gamma, rho0=998.0)
+    ep = eos.params(C0)
+    assert ep[0] == 998.0
+    assert ep[1] == pytest.approx(998.0 * C0**2 / gamma, rel=1e-15)
+    assert ep[3] == C0
+    assert ep[2] == gamma
+    assert all(type(v) is float for v in (ep[0], ep[1], ep[3]))
+
+
+def test_integer_gamma_is_passed_to_numba_as_int():
+    assert type(Tait(gamma=7).params(10.0)[2]) is int
+    assert type(Tait(gamma=7.0).params(10.0)[2]) is int  # YAML may give 7.0
+    assert type(Tait(gamma=1).params(10.0)[2]) is int
+    assert type(Tait().params(10.0)[2]) is int  # the default γ = 7
+    assert type(Tait(gamma=7.5).params(10.0)[2]) is float
+    assert Tait(gamma=7.5).params(10.0)[2] == 7.5
+
+
+def test_jitted_functions_agree_with_int_and_float_gamma():
+    """The int-γ specialisation (x**7 by multiplication) equals the float-power formula."""
+    ep_int = Tait(gamma=7).params(C0)
+    ep_float = ep_int[:2] + (7.0000000001,) + ep_int[3:]
+    for ratio in (0.97, 1.0, 1.03):
+        rho = ratio * RHO0
+        assert tait_pressure(rho, ep_int) == pytest.approx(tait_pressure(rho, ep_float), rel=1e-7, abs=1e-6)
+        assert tait_pressure(rho, ep_int) == pytest.approx(ep_int[1] * (ratio**7 - 1.0), rel=1e-12, abs=1e-9)
+    assert tait_density(0.0, ep_int) == RHO0
+    ep_lin = Linear().params(C0)
+    assert ep_lin == (RHO0, C0 * C0, C0)
+    assert linear_pressure(1010.0, ep_lin) == pytest.approx(C0 * C0 * 10.0)
+    assert linear_density(C0 * C0 * 10.0, ep_lin) == pytest.approx(1010.0)
+
+
+def test_linear_params():
+    ep = Linear(rho0=850.0).params(12.0)
+    assert ep == (850.0, 144.0, 12.0)
+    assert all(type(v) is float for v in ep)
+
+
+@pytest.mark.parametrize("cls", [Tait, Linear])
+def test_sound_speed_auto_and_explicit(cls):
+    assert cls().c0 == "auto" and cls().c0_factor == 10.0
+    assert cls().sound_speed(3.0) == pytest.approx(30.0)
+    assert cls(c0_factor=20).sound_speed(1.5) == pytest.approx(30.0)
+    assert cls(c0="auto", c0_factor=12.5).sound_speed(2.0) == pytest.approx(25.0)
+    assert cls(c0=50.0).sound_speed(3.0) == 50.0
+    assert cls(c0=50.0, c0_factor=99).sound_speed(3.0) == 50.0
+
+
+def test_auto_c0_in_a_plan():
+    """c0 'auto' in a dam-break plan = c0_factor × √(2 g H) (the case's expected speed)."""
+    from sphkit.config.loading import apply_overrides, read_yaml, validate_config
+    from sphkit.scheduler import build_plan
+
+    data = read_yaml(Path(__file__).resolve().parents[1] / "configs" / "dam_break.yaml")
+    for factor in (10, 15):
+        cfg = validate_config(apply_overrides(data, [f"eos.c0_factor={factor}"]))
+        plan = build_plan(cfg)
+        H, g = cfg.case.column[1], cfg.case.gravity
+        assert plan.scales.c0 == pytest.approx(factor * math.sqrt(2 * g * H), rel=1e-12)
+    cfg = validate_config(apply_overrides(data, ["eos.c0=77"]))
+    assert build_plan(cfg).scales.c0 == 77.0
+
+
+@pytest.mark.parametrize("bad", [dict(gamma=0.5), dict(gamma=16), dict(rho0=0), dict(rho0=-1),
+                                 dict(c0_factor=1.0), dict(c0="fast")])
+def test_invalid_parameters_are_rejected(bad):
+    from pydantic import ValidationError
+
+    with pytest.raises(ValidationError):
+        Tait(**bad)
+
+
+@pytest.mark.parametrize("c0", [0.0, -5.0])
+def test_nonpositive_c0_is_rejected(c0):
+    from pydantic import ValidationError
+
+    with pytest.raises(ValidationError):
+        Tait(c0=c0)

@@ -1,0 +1,318 @@
+"""The counting-sort cell list (sphkit.neighbors) against a brute-force neighbour search.
+
+Every test builds a :class:`ParticleArrays`, sorts it with :meth:`CellList.build` and compares
+``neighbour_pairs`` (mapped back to permanent ids through ``pid``) with the set of ordered
+pairs {(i, j): i ≠ j, |x_i − x_j| < r} over the particles that are still in the box.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from sphkit.neighbors import CellGrid, CellList, neighbour_pairs
+from sphkit.particles import DUMMY, FLUID, INACTIVE, LOST, ParticleArrays
+
+# --------------------------------------------------------------------------------------------
+# helpers
+
+
+def make_particles(pos, tag=None) -> ParticleArrays:
+    """Particles at ``pos`` (2, n), all FLUID unless ``tag`` is given, with pid and a 'rho'
+    array equal to the pid (as float) so that the permutation can be checked."""
+    pos = np.ascontiguousarray(np.asarray(pos, dtype=np.float64).reshape(2, -1))
+    n = pos.shape[1]
+    pa = ParticleArrays(dim=2, n=n)
+    pa.add("pos", pos.copy())
+    pa.add("tag", np.full(n, FLUID, np.int8) if tag is None else np.asarray(tag, np.int8).copy())
+    pa.add("pid", np.arange(n, dtype=np.int64))
+    pa.add("rho", np.arange(n, dtype=np.float64))
+    return pa
+
+
+def brute_force_pairs(pos, ids, r) -> set[tuple[int, int]]:
+    """Ordered pairs of original ids among ``ids`` closer than ``r`` (strictly)."""
+    ids = np.asarray(sorted(ids), dtype=np.int64)
+    if ids.size == 0:
+        return set()
+    p = pos[:, ids]
+    d2 = (p[0][:, None] - p[0][None, :]) ** 2 + (p[1][:, None] - p[1][None, :]) ** 2
+    ii, jj = np.nonzero(d2 < r * r)
+    keep = ii != jj
+    return set(zip(ids[ii[keep]].tolist(), ids[jj[keep]].tolist()))
+
+
+def cell_list_pairs(pa, cells, grid, r) -> set[tuple[int, int]]:
+    i, j = neighbour_pairs(pa.pos, pa.cell, cells.cell_start, grid.ncx, r)
+    pid = pa.pid
+    pairs = list(zip(pid[i].tolist(), pid[j].tolist()))
+    assert len(pairs) == len(set(pairs)), "neighbour_pairs returned a pair twice"
+    return set(pairs)
+
+
+def build(pos, lo, hi, r, tag=None):
+    grid = CellGrid.covering(lo, hi, r)
+    pa = make_particles(pos, tag)
+    cells = CellList(grid, pa.n)
+    lost = cells.build(pa)
+    return grid, pa, cells, lost
+
+
+def check_sorted_state(pa, cells, grid, pos0, tag_after):
+    """Invariants after a build: cells sorted, cell_start consistent, arrays permuted with pid."""
+    n = pa.n
+    sentinel = grid.ncells
+    # pid is a permutation and every array follows it
+    assert sorted(pa.pid.tolist()) == list(range(n))
+    np.testing.assert_array_equal(pa.rho, pa.pid.astype(np.float64))
+    np.testing.assert_array_equal(pa.pos, pos0[:, pa.pid])
+    np.testing.assert_array_equal(pa.tag, tag_after[pa.pid])
+    # sorted by cell, lost/inactive at the end with the sentinel key
+    assert np.all(np.diff(pa.cell) >= 0), "pa.cell is not non-decreasing"
+    excluded = (pa.tag == LOST) | (pa.tag == INACTIVE)
+    assert np.all(pa.cell[excluded] == sentinel)
+    # every included particle's key is the cell its position lies in (interior only)
+    inc = pa.cell != sentinel
+    cy, cx = np.divmod(pa.cell[inc], grid.ncx)
+    assert np.all((cx >= 1) & (cx <= grid.ncx - 2) & (cy >= 1) & (cy <= grid.ncy - 2))
+    x, y = pa.pos[0, inc], pa.pos[1, inc]
+    s = grid.cell_size
+    tol = 1e-9 * s
+    assert np.all(x >= grid.lo[0] + (cx - 1) * s - tol) and np.all(x <= grid.lo[0] + cx * s + tol)
+    assert np.all(y >= grid.lo[1] + (cy - 1) * s - tol) and np.all(y <= grid.lo[1] + cy * s + tol)
+    # cell_start: bucket c is exactly the particles whose key is c
+    cs = cells.cell_start
+    assert cs.shape == (grid.ncells + 2,)
+    assert cs[0] == 0 and cs[-1] == n
+    assert np.all(np.diff(cs) >= 0)
+    counts = np.bincount(pa.cell, minlength=grid.ncells + 1)
+    np.testing.assert_array_equal(np.diff(cs)[: grid.ncells + 1], counts)
+
+
+# --------------------------------------------------------------------------------------------
+# CellGrid.covering
+
+
+@pytest.mark.parametrize("lo,hi,r", [((0.0, 0.0), (1.0, 1.0), 0.25), ((-1.5, 2.0), (2.3, 2.7), 0.3),
+                                     ((0.0, 0.0), (1.0, 1.0), 1.0), ((0.0, 0.0), (0.1, 0.1), 1.0),
+                                     ((0.0, 0.0), (1.0, 1.0), 0.1)])
+def test_grid_covers_box_with_cells_no_smaller_than_radius(lo, hi, r):
+    g = CellGrid.covering(lo, hi, r)
+    assert g.cell_size >= r
+    assert g.lo == lo
+    assert g.hi[0] >= hi[0] - 1e-12 and g.hi[1] >= hi[1] - 1e-12
+    # no more interior cells than needed
+    assert g.ncx - 2 == max(1, math.ceil((hi[0] - lo[0]) / r - 1e-12))
+    assert g.ncy - 2 == max(1, math.ceil((hi[1] - lo[1]) / r - 1e-12))
+    assert g.ncells == g.ncx * g.ncy
+
+
+# --------------------------------------------------------------------------------------------
+# random point sets: cell list == brute force
+
+
+@st.composite
+def scenes(draw):
+    lo = (draw(st.floats(-10, 10)), draw(st.floats(-10, 10)))
+    w = (draw(st.floats(0.05, 5.0)), draw(st.floats(0.05, 5.0)))
+    hi = (lo[0] + w[0], lo[1] + w[1])
+    r = draw(st.floats(0.02, 1.2)) * max(w)
+    grid = CellGrid.covering(lo, hi, r)
+    n = draw(st.integers(1, 400))
+    s = grid.cell_size
+
+    def coord(axis):
+        lo_a, ncell = grid.lo[axis], (grid.ncx, grid.ncy)[axis] - 2
+        span = ncell * s
+        return st.one_of(
+            # anywhere in (and a little around) the grid interior
+            st.floats(lo_a - 0.1 * span, lo_a + 1.1 * span),
+            # exactly on a cell edge (a multiple of the cell size from lo, lo itself included)
+            st.integers(0, ncell).map(lambda k: lo_a + k * s),
+            # just inside the box
+            st.floats(0.0, 1.0, exclude_max=True).map(lambda u: lo_a + u * span),
+        )
+
+    xs = draw(st.lists(coord(0), min_size=n, max_size=n))
+    ys = draw(st.lists(coord(1), min_size=n, max_size=n))
+    # coincident points: repeat some earlier ones
+    dup = draw(st.lists(st.integers(0, n - 1), max_size=min(n, 20)))
+    for k, src in enumerate(dup):
+        if k + 1 < n:
+            xs[-1 - k], ys[-1 - k] = xs[src], ys[src]
+    return lo, hi, r, np.array([xs, ys], dtype=np.float64)
+
+
+@settings(deadline=None, max_examples=150, suppress_health_check=[HealthCheck.too_slow])
+@given(scenes())
+def test_cell_list_equals_brute_force(scene):
+    lo, hi, r, pos = scene
+    grid, pa, cells, lost = build(pos, lo, hi, r)
+    n = pos.shape[1]
+    tag_after = pa.tag[np.argsort(pa.pid)]
+    kept = set(np.nonzero(tag_after != LOST)[0].tolist())
+
+    # which particles may be kept: below lo → lost (exactly); clearly inside → kept
+    x, y = pos
+    ghi = grid.hi
+    below = (x < grid.lo[0]) | (y < grid.lo[1])
+    above = (x > ghi[0] + 1e-9 * grid.cell_size) | (y > ghi[1] + 1e-9 * grid.cell_size)
+    inside = ~below & (x < ghi[0] - 1e-9 * grid.cell_size) & (y < ghi[1] - 1e-9 * grid.cell_size)
+    assert not (kept & set(np.nonzero(below | above)[0].tolist())), "a point outside the box was kept"
+    assert set(np.nonzero(inside)[0].tolist()) <= kept, "a point inside the box was marked lost"
+    assert lost == n - len(kept)
+
+    check_sorted_state(pa, cells, grid, pos, tag_after)
+    assert cell_list_pairs(pa, cells, grid, r) == brute_force_pairs(pos, kept, r)
+
+
+@settings(deadline=None, max_examples=40)
+@given(scenes(), st.randoms(use_true_random=False))
+def test_rebuild_after_moving_particles(scene, rnd):
+    """A second build of the same CellList (the engine's every-step path) is still exact, and
+    every array — including two float arrays of the same shape — follows the permutation."""
+    lo, hi, r, pos = scene
+    grid = CellGrid.covering(lo, hi, r)
+    pa = make_particles(pos)
+    pa.add("p", -np.arange(pa.n, dtype=np.float64))
+    pa.add("vel", np.vstack([np.arange(pa.n), 2.0 * np.arange(pa.n)]).astype(np.float64))
+    cells = CellList(grid, pa.n)
+    lost1 = cells.build(pa)
+    # move every particle to a shuffled position of the original set (in id order)
+    order = list(range(pa.n))
+    rnd.shuffle(order)
+    new_pos = pos[:, order]
+    pa.pos[:] = new_pos[:, pa.pid]
+    lost2 = cells.build(pa)
+    tag_after = pa.tag[np.argsort(pa.pid)]
+    kept = set(np.nonzero(tag_after != LOST)[0].tolist())
+    assert lost1 + lost2 == pa.n - len(kept)
+    np.testing.assert_array_equal(pa.p, -pa.pid.astype(np.float64))
+    np.testing.assert_array_equal(pa.vel[0], pa.pid.astype(np.float64))
+    np.testing.assert_array_equal(pa.vel[1], 2.0 * pa.pid)
+    check_sorted_state(pa, cells, grid, new_pos, tag_after)
+    assert cell_list_pairs(pa, cells, grid, r) == brute_force_pairs(new_pos, kept, r)
+
+
+# --------------------------------------------------------------------------------------------
+# explicit cases
+
+
+@pytest.mark.parametrize("lo", [(0.0, 0.0), (-0.5, 0.25)])
+def test_points_on_cell_edges(lo):
+    """Points exactly on cell edges (multiples of the cell size from lo, lo included) and at
+    half-cell offsets; pairs at distance exactly r are excluded (strict <)."""
+    r = 0.25  # = cell size, exact in binary
+    hi = (lo[0] + 1.0, lo[1] + 1.0)
+    k = np.arange(0, 8) * 0.125  # 0, 1/8, ..., 7/8: edges and half-cells, all inside
+    X, Y = np.meshgrid(lo[0] + k, lo[1] + k)
+    pos = np.vstack([X.ravel(), Y.ravel()])
+    grid, pa, cells, lost = build(pos, lo, hi, r)
+    assert grid.cell_size == r and grid.ncx == 6 and grid.ncy == 6
+    assert lost == 0
+    assert np.all(pa.tag == FLUID)
+    got = cell_list_pairs(pa, cells, grid, r)
+    want = brute_force_pairs(pos, range(pos.shape[1]), r)
+    assert got == want
+    # each interior lattice site has 8 neighbours closer than 0.25 (distances 1/8 and √2/8)
+    assert sum(1 for (i, _) in got if i == 3 * 8 + 3) == 8
+    check_sorted_state(pa, cells, grid, pos, np.full(pos.shape[1], FLUID))
+
+
+def test_point_at_lo_is_kept_and_at_hi_is_lost():
+    lo, hi, r = (0.0, 0.0), (1.0, 1.0), 0.25
+    pos = np.array([[0.0, 1.0, 0.0, 0.5, 1.0 - 1e-12], [0.0, 0.5, 1.0, 0.5, 1.0 - 1e-12]])
+    grid, pa, cells, lost = build(pos, lo, hi, r)
+    tag = pa.tag[np.argsort(pa.pid)]
+    np.testing.assert_array_equal(tag, [FLUID, LOST, LOST, FLUID, FLUID])
+    assert lost == 2
+    assert pa.cell[pa.pid == 0][0] == 1 * grid.ncx + 1  # lo is in the first interior cell
+
+
+def test_all_points_in_one_cell_of_a_larger_grid():
+    rng = np.random.default_rng(1)
+    lo, hi, r = (0.0, 0.0), (1.0, 1.0), 0.25
+    pos = 0.5 + 0.25 * rng.random((2, 200))  # all in cell [0.5, 0.75)²
+    grid, pa, cells, lost = build(pos, lo, hi, r)
+    assert lost == 0
+    assert np.unique(pa.cell).size == 1
+    assert cell_list_pairs(pa, cells, grid, r) == brute_force_pairs(pos, range(200), r)
+
+
+def test_grid_with_a_single_interior_cell():
+    rng = np.random.default_rng(2)
+    lo, hi, r = (0.0, 0.0), (0.8, 0.5), 1.0
+    grid = CellGrid.covering(lo, hi, r)
+    assert (grid.ncx, grid.ncy) == (3, 3)
+    pos = rng.random((2, 150)) * [[1.0], [1.0]]
+    grid, pa, cells, lost = build(pos, lo, hi, r)
+    assert lost == 0
+    assert np.all(pa.cell == 4)
+    got = cell_list_pairs(pa, cells, grid, r)
+    assert got == brute_force_pairs(pos, range(150), r)
+
+
+def test_coincident_points_are_all_neighbours():
+    lo, hi, r = (0.0, 0.0), (1.0, 1.0), 0.25
+    # 5 copies on a cell corner, 4 copies in a cell interior, one far away
+    pos = np.array([[0.5] * 5 + [0.1] * 4 + [0.9], [0.25] * 5 + [0.1] * 4 + [0.9]])
+    grid, pa, cells, lost = build(pos, lo, hi, r)
+    got = cell_list_pairs(pa, cells, grid, r)
+    want = {(i, j) for i in range(5) for j in range(5) if i != j}
+    want |= {(i, j) for i in range(5, 9) for j in range(5, 9) if i != j}
+    assert got == want == brute_force_pairs(pos, range(10), r)
+
+
+def test_points_outside_the_box_are_lost_and_counted():
+    lo, hi, r = (0.0, 0.0), (1.0, 1.0), 0.25
+    pos = np.array([[0.5, -0.01, 1.5, 0.5, 0.5, 0.55, -1e-300],
+                    [0.5, 0.5, 0.5, -3.0, 7.0, 0.5, 0.5]])
+    grid, pa, cells, lost = build(pos, lo, hi, r)
+    assert lost == 5
+    tag = pa.tag[np.argsort(pa.pid)]
+    np.testing.assert_array_equal(tag, [FLUID, LOST, LOST, LOST, LOST, FLUID, LOST])
+    # the lost particles are sorted to the end and excluded from every pair
+    assert set(pa.pid[-5:].tolist()) == {1, 2, 3, 4, 6}
+    assert cell_list_pairs(pa, cells, grid, r) == {(0, 5), (5, 0)}
+    # already-lost particles are not counted again
+    assert cells.build(pa) == 0
+    assert np.count_nonzero(pa.tag == LOST) == 5
+
+
+def test_nan_and_inf_positions_become_lost():
+    lo, hi, r = (0.0, 0.0), (1.0, 1.0), 0.25
+    nan, inf = float("nan"), float("inf")
+    pos = np.array([[0.5, nan, 0.5, nan, inf, 0.6, -inf],
+                    [0.5, 0.5, nan, nan, 0.5, 0.5, 0.5]])
+    grid, pa, cells, lost = build(pos, lo, hi, r)
+    assert lost == 5
+    tag = pa.tag[np.argsort(pa.pid)]
+    np.testing.assert_array_equal(tag, [FLUID, LOST, LOST, LOST, LOST, FLUID, LOST])
+    assert np.all(pa.cell[pa.tag == LOST] == grid.ncells)
+    assert cell_list_pairs(pa, cells, grid, r) == {(0, 5), (5, 0)}
+
+
+def test_non_fluid_tags():
+    """INACTIVE and already-LOST particles are excluded and not counted; a wall (DUMMY)
+    particle outside the interior is excluded but keeps its tag (only fluid becomes LOST)."""
+    lo, hi, r = (0.0, 0.0), (1.0, 1.0), 0.25
+    pos = np.array([[0.5, 0.52, 0.54, 0.56, 0.58, 1.5], [0.5] * 6])
+    tag = np.array([FLUID, DUMMY, INACTIVE, LOST, FLUID, DUMMY], np.int8)
+    grid, pa, cells, lost = build(pos, lo, hi, r, tag=tag)
+    assert lost == 0
+    np.testing.assert_array_equal(pa.tag[np.argsort(pa.pid)], tag)
+    got = cell_list_pairs(pa, cells, grid, r)
+    assert got == {(a, b) for a in (0, 1, 4) for b in (0, 1, 4) if a != b}
+    assert set(pa.pid[-3:].tolist()) == {2, 3, 5}
+
+
+def test_single_particle_and_build_return_types():
+    grid, pa, cells, lost = build(np.array([[0.3], [0.3]]), (0.0, 0.0), (1.0, 1.0), 0.5)
+    assert lost == 0
+    i, j = neighbour_pairs(pa.pos, pa.cell, cells.cell_start, grid.ncx, 0.5)
+    assert i.size == 0 and j.size == 0
+    assert pa.cell.dtype == np.int64

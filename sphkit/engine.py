@@ -96,10 +96,15 @@ class Simulation:
         comps = self.plan.components
         self.integrator = comps["integrator"]
         kernel = comps["kernel"]
-        self.kp = kernel.params(s.h, s.dim)
-        self.ep = comps["eos"].params(s.c0)
-        visc = comps["viscosity"]
-        self.vp = visc.params(s.h, s.c0) if visc.active else (0.0,)
+        gx, gy = s.gravity
+        self.params = {"kp": kernel.params(s.h, s.dim), "ep": comps["eos"].params(s.c0),
+                       "gx": gx, "gy": gy, "ncx": self.grid.ncx, **self.plan.params}
+        ps = self.plan.pass_source
+        self._rates = (self.passes.rates_pass, ps.rates_args)
+        self._pre = [(getattr(self.passes, x.func), x.args) for x in ps.extra_passes if x.when == "pre_rates"]
+        self._post = [(getattr(self.passes, x.func), x.args) for x in ps.extra_passes if x.when == "post_rates"]
+        self._periodic = [(getattr(self.passes, x.func), x.args, x.every) for x in ps.extra_passes
+                          if x.when == "periodic"]
         self.rho_floor = s.rho0 if getattr(comps["boundary"], "clamp", False) else -np.inf
         for name in ("pos0", "vel0"):
             self.particles.zeros(name, vector=True)
@@ -115,17 +120,43 @@ class Simulation:
         self.startup_seconds = _time.perf_counter() - t0
 
     # ----------------------------------------------------------------- physics calls
+    def _call(self, func, names) -> None:
+        pa, params = self.particles, self.params
+        args = []
+        for name in names:
+            if name in pa:
+                args.append(getattr(pa, name))
+            elif name == "cell_start":
+                args.append(self.cells.cell_start)
+            else:
+                args.append(params[name])
+        func(*args)
+
+    def neighbours(self) -> None:
+        """Rebuild the cell list (and reorder the particles by cell)."""
+        self.lost_total += self.cells.build(self.particles)
+
     def evaluate(self) -> None:
-        """Neighbour build, then every compiled pass: fills ``drho`` and ``acc``."""
+        """Neighbour build, then every compiled pass of an evaluation: fills ``drho`` and ``acc``."""
+        self.neighbours()
         pa = self.particles
-        self.lost_total += self.cells.build(pa)
-        pa = self.particles
-        self.passes.pressure_pass(pa.rho, pa.p, pa.tag, self.ep)
-        gx, gy = self.scales.gravity
-        self.passes.rates_pass(pa.pos, pa.vel, pa.rho, pa.p, pa.mass, pa.tag, pa.cell,
-                               self.cells.cell_start, self.grid.ncx, self.kp, self.ep, self.vp,
-                               gx, gy, pa.drho, pa.acc)
+        self.passes.pressure_pass(pa.rho, pa.p, self.params["ep"])
+        for func, names in self._pre:
+            self._call(func, names)
+        self._call(*self._rates)
+        for func, names in self._post:
+            self._call(func, names)
         self.evaluations += 1
+
+    def after_step(self) -> None:
+        """Periodic passes (density filters, ...) due after this step."""
+        due = [(f, a) for f, a, every in self._periodic if self.step_count % every == 0]
+        if due:
+            self.neighbours()
+            pa = self.particles
+            self.passes.pressure_pass(pa.rho, pa.p, self.params["ep"])
+            for func, names in due:
+                self._call(func, names)
 
     def stats(self) -> Stats:
         pa = self.particles
@@ -161,6 +192,7 @@ class Simulation:
 
     def write_frame(self, dt: float) -> None:
         pa = self.particles
+        self.passes.pressure_pass(pa.rho, pa.p, self.params["ep"])  # p of the current ρ
         st = self.stats()
         lost = (pa.in_id_order("tag") == LOST).astype(np.int8)
         self.writer.write_frame(
@@ -214,6 +246,7 @@ class Simulation:
                     integ.step(self, dt)
                     self.t += dt
                     self.step_count += 1
+                    self.after_step()
                     st = self.stats()
                     reason = self.check(st)
                     if reason:

@@ -44,6 +44,15 @@ class Plan:
     geometry: object
     pass_source: object
     stages: list[tuple[str, str]] = field(default_factory=list)
+    terms: list = field(default_factory=list)
+
+    @property
+    def params(self) -> dict:
+        """Runtime values of the terms' non-array pass arguments."""
+        out = {}
+        for t in self.terms:
+            out.update(t.params)
+        return out
 
     def compile(self):
         """Import (or build, once per component combination) the generated pass module."""
@@ -97,7 +106,8 @@ def build_plan(config) -> Plan:
         dt0=integ.time_step(h, c0, 0.0, math.hypot(*g), nu),
     )
     geometry = case.build(layers)
-    pass_source = generate(comps, dim)
+    terms = [t for slot in SLOTS for t in comps[slot].wcsph_terms(scales)]
+    pass_source = generate(comps, dim, terms)
     stages = [("neighbours", f"cell list (cells ≥ {support:g} m) by counting sort; particles reordered by cell")]
     stages += pass_source.passes
     stages.append((
@@ -109,7 +119,7 @@ def build_plan(config) -> Plan:
     if getattr(boundary, "clamp", False):
         stages.append(("wall clamp", "wall density kept ≥ ρ0 after each update"))
     stages.append(("output", f"netCDF frame every {config.output.every:g} s"))
-    return Plan(comps, scales, geometry, pass_source, stages)
+    return Plan(comps, scales, geometry, pass_source, stages, terms)
 
 
 def initial_particles(plan: Plan):
@@ -133,6 +143,10 @@ def initial_particles(plan: Plan):
     pa.add("pid", np.arange(n, dtype=np.int64))
     pa.zeros("drho")
     pa.zeros("acc", vector=True)
+    for t in plan.terms:
+        for name, (vector, dtype) in t.arrays.items():
+            if name not in pa:
+                pa.zeros(name, vector=vector, dtype=dtype)
     return pa
 
 

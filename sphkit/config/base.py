@@ -33,6 +33,11 @@ class Component(BaseModel):
         """
         return (type(self).__module__,)
 
+    def wcsph_terms(self, scales) -> list:
+        """What this component adds to the compiled passes (:class:`sphkit.physics.wcsph.Term`
+        objects) for a scene with these :class:`~sphkit.scheduler.Scales`; none by default."""
+        return []
+
 
 class Section(BaseModel):
     """A non-component config section (``output``, ``run``): strict, frozen."""

@@ -24,9 +24,6 @@ class Boundary(Component):
         """Number of wall-particle layers behind each wall face."""
         raise NotImplementedError
 
-    #: wall density clamped at ρ0 from below after each update (DualSPHysics)
-    clamp_density: ClassVar[bool] = False
-
 
 class Dummy(Boundary):
     """Dynamic boundary particles (DBC), Crespo, Gómez-Gesteira & Dalrymple (2007) CMC 5:173.
@@ -47,6 +44,11 @@ class Dummy(Boundary):
         "continuity", description="how wall pressure is obtained: 'continuity' = EOS of the "
         "wall density evolved by the continuity equation"
     )
+
+    def wcsph_terms(self, scales):
+        from sphkit.physics.wcsph import Term
+
+        return [Term(name="dummy_walls", continuity_tags=("DUMMY",))]
 
     def n_layers(self, support_radius, dx):
         if self.layers == "auto":

@@ -63,6 +63,21 @@ class Artificial(Viscosity):
     def params(self, h, c0):
         return (float(self.alpha) * c0, float(self.beta), float(h), 0.01 * h * h)
 
+    def wcsph_terms(self, scales):
+        from sphkit.physics.wcsph import Term, import_line
+
+        if not self.active:
+            return []
+        return [Term(
+            name="artificial_viscosity",
+            description=f"artificial viscosity Π_ij (α = {self.alpha}, β = {self.beta})",
+            imports=(import_line(__name__, self.pair_name, "visc_pi"),),
+            dependencies=(__name__,),
+            args=("vp",),
+            params={"vp": self.params(scales.h, scales.c0)},
+            code={"fluid_momentum": "pij += visc_pi(vx * rx + vy * ry, r2, 0.5 * (rhoi + rhoj), vp)"},
+        )]
+
     def kinematic_viscosity(self, h, c0, dim):
         # ν ≈ α h c0 / (2(d + 2)), Monaghan (2005) Rep. Prog. Phys. 68:1703 §5.
         return self.alpha * h * c0 / (2.0 * (dim + 2))

@@ -1,82 +1,204 @@
 """The WCSPH formulation: source of the compiled passes for a set of components.
 
-This module holds the physics of the passes; the scheduler (core) only decides which passes a
-scene needs and :mod:`sphkit.codegen` caches the generated module. Each pass is one ``prange``
-loop in gather form (every i writes only its own entries: no atomics, deterministic for a
-given thread count). Components contribute jitted functions, which numba inlines, and the
-optional terms: a term whose component is inactive is not written into the source at all.
+This module holds the physics of the passes; the scheduler (core) only collects what the
+components contribute and :mod:`sphkit.codegen` caches the generated module. Every pass is one
+``prange`` loop in gather form (each i writes only its own entries: no atomics, deterministic
+for a given thread count). Components contribute jitted functions, which numba inlines, and
+*terms*: code at named insertion points of the rates pass, extra arguments, and extra passes.
+A component that is inactive contributes nothing, so its term is not compiled at all.
 
 Equations (``reference/physics.md`` §0):
-  continuity  dρ_i/dt = Σ_j m_j v_ij · ∇_i W_ij                        (Monaghan 1992 eq. 2.17)
+  continuity  dρ_i/dt = Σ_j m_j v_ij · ∇_i W_ij                         (Monaghan 1992 eq. 2.17)
   momentum    dv_i/dt = −Σ_j m_j (p_i/ρ_i² + p_j/ρ_j² + Π_ij) ∇_i W_ij + g   (Monaghan 1992 eq. 3.3)
 with ∇_i W_ij = (dW/dr)(r) x_ij / r, x_ij = x_i − x_j.
+
+Insertion points of the rates pass (fluid particle i, neighbour j with r < support):
+  ``fluid_i``         after i's fields are loaded
+  ``fluid_pair_pre``  first thing for each neighbour (may ``continue`` to skip SPH sums)
+  ``fluid_grad``      after the raw gradient (gxij, gyij): may set the continuity gradient
+                      (gcx, gcy) and the momentum gradient (gmx, gmy)
+  ``fluid_continuity`` after d += m_j v_ij·∇W (δ-SPH diffusion adds to d)
+  ``fluid_momentum``  after pij = p_i/ρ_i² + p_j/ρ_j² (viscosity adds Π_ij to pij)
+  ``fluid_final``     after the neighbour loop (ax, ay, d before gravity)
 """
 
 from __future__ import annotations
 
+import textwrap
 from dataclasses import dataclass, field
 
 JIT_FLAGS = "parallel=True, cache=True, error_model='numpy', fastmath=False"
 
+#: arguments of the rates pass every scene has; terms append theirs
+BASE_ARGS = ("pos", "vel", "rho", "p", "mass", "tag", "cell", "cell_start", "ncx", "kp", "ep",
+             "gx", "gy", "drho", "acc")
+
+
+@dataclass(frozen=True)
+class PassSpec:
+    """An extra compiled pass contributed by a component.
+
+    ``when``: ``pre_rates`` (each evaluation, after the neighbour build and the pressure pass),
+    ``post_rates`` (each evaluation, after the rates pass), or ``periodic`` (after every
+    ``every``-th step, on a fresh neighbour build).
+    """
+
+    name: str
+    func: str
+    source: str
+    args: tuple[str, ...]
+    when: str
+    description: str
+    every: int = 1
+
+
+@dataclass
+class Term:
+    """A component's contribution to the generated module."""
+
+    name: str
+    description: str = ""
+    imports: tuple[str, ...] = ()
+    dependencies: tuple[str, ...] = ()
+    args: tuple[str, ...] = ()
+    code: dict[str, str] = field(default_factory=dict)
+    passes: tuple[PassSpec, ...] = ()
+    #: runtime values of the extra arguments that are not particle arrays (tuples, floats)
+    params: dict = field(default_factory=dict)
+    #: extra per-particle arrays the term needs: name → (vector?, dtype)
+    arrays: dict = field(default_factory=dict)
+    #: tags of non-fluid particles whose density the rates pass evolves by continuity
+    continuity_tags: tuple[str, ...] = ()
+
 
 @dataclass
 class PassSource:
-    """Generated module source, the modules it imports jitted code from, and a description."""
+    """Generated module source, its dependencies, the stage list and the call signatures."""
 
     source: str
     dependencies: tuple[str, ...]
     passes: list[tuple[str, str]] = field(default_factory=list)
+    rates_args: tuple[str, ...] = BASE_ARGS
+    extra_passes: tuple[PassSpec, ...] = ()
 
 
-def _import(module: str, name: str, alias: str) -> str:
+def import_line(module: str, name: str, alias: str) -> str:
     return f"from {module} import {name} as {alias}"
 
 
-def generate(components: dict, dim: int) -> PassSource:
-    """Source of the ``pressure_pass`` and ``rates_pass`` functions for these components."""
+def _indent(code: str, spaces: int) -> str:
+    code = textwrap.dedent(code).strip("\n")
+    return textwrap.indent(code, " " * spaces) + "\n" if code else ""
+
+
+def neighbour_pass(func: str, args: tuple[str, ...], i_setup: str, pair: str, i_final: str,
+                   i_filter: str = "True", radius: str = "kp[1]") -> str:
+    """Source of a gather-form ``prange`` pass over particles i and their neighbours j.
+
+    In ``pair`` the names rx, ry (x_i − x_j), r2, r (< ``radius``), i and j are defined;
+    particles for which ``i_filter`` is false are skipped. ``args`` must include pos, cell,
+    cell_start, ncx and whatever ``radius`` uses.
+    """
+    return f'''
+@njit({JIT_FLAGS})
+def {func}({", ".join(args)}):
+    n = pos.shape[1]
+    rad2 = ({radius}) * ({radius})
+    sentinel = cell_start.shape[0] - 2
+    for i in prange(n):
+        c = cell[i]
+        if c == sentinel or not ({i_filter}):
+            continue
+        xi = pos[0, i]
+        yi = pos[1, i]
+{_indent(i_setup, 8)}        cy = c // ncx
+        cx = c - cy * ncx
+        for row in range(-1, 2):
+            base = (cy + row) * ncx + cx
+            for j in range(cell_start[base - 1], cell_start[base + 2]):
+                rx = xi - pos[0, j]
+                ry = yi - pos[1, j]
+                r2 = rx * rx + ry * ry
+                if r2 < rad2:
+                    r = sqrt(r2)
+{_indent(pair, 20)}{_indent(i_final, 8)}'''
+
+
+def generate(components: dict, dim: int, terms: list[Term]) -> PassSource:
+    """Source of ``pressure_pass``, ``rates_pass`` and the terms' passes for these components."""
     if dim != 2:
         raise NotImplementedError(f"the compiled passes support dim = 2 only, got dim = {dim}")
-    kernel, eos, visc = components["kernel"], components["eos"], components["viscosity"]
+    kernel, eos = components["kernel"], components["eos"]
     w_name, dwdq_name = kernel.shape_names(dim)
+    kmod, emod = type(kernel).__module__, type(eos).__module__
     imports = [
-        _import(type(kernel).__module__, dwdq_name, "kernel_dwdq"),
-        _import(type(eos).__module__, eos.pressure_name, "eos_pressure"),
+        import_line(kmod, w_name, "kernel_w"),
+        import_line(kmod, dwdq_name, "kernel_dwdq"),
+        import_line(emod, eos.pressure_name, "eos_pressure"),
+        import_line(emod, eos.density_name, "eos_density"),
     ]
-    deps = {type(kernel).__module__, type(eos).__module__, "sphkit.particles"}
-    viscous = visc.active
-    if viscous:
-        imports.append(_import(type(visc).__module__, visc.pair_name, "visc_pi"))
-        deps.add(type(visc).__module__)
+    deps = {kmod, emod, "sphkit.particles", __name__}
+    args = list(BASE_ARGS)
+    code: dict[str, list[str]] = {}
+    extra_passes: list[PassSpec] = []
+    wall_tags: list[str] = []
+    for t in terms:
+        imports += [i for i in t.imports if i not in imports]
+        deps.update(t.dependencies)
+        args += [a for a in t.args if a not in args]
+        for point, snippet in t.code.items():
+            code.setdefault(point, []).append(textwrap.dedent(snippet).strip("\n"))
+        extra_passes += t.passes
+        wall_tags += [w for w in t.continuity_tags if w not in wall_tags]
 
-    visc_term = (
-        "                        pij += visc_pi(vx * rx + vy * ry, r2, 0.5 * (rhoi + rhoj), vp)\n"
-        if viscous else ""
-    )
-    terms = ["continuity (Σ m_j v_ij·∇W)", "pressure gradient (p_i/ρ_i² + p_j/ρ_j²)"]
-    if viscous:
-        terms.append(f"viscosity {visc.kind} (Π_ij)")
-    terms.append("gravity")
+    def at(point: str, spaces: int) -> str:
+        return "".join(_indent(s, spaces) for s in code.get(point, []))
 
-    source = f'''"""Generated by sphkit.physics.wcsph; do not edit. Components:
-kernel={kernel.kind} eos={eos.kind} viscosity={visc.kind}
+    known = {"fluid_i", "fluid_pair_pre", "fluid_grad", "fluid_continuity", "fluid_momentum",
+             "fluid_final"}
+    unknown = set(code) - known
+    if unknown:
+        raise ValueError(f"unknown insertion point(s) {sorted(unknown)}; known: {sorted(known)}")
+    grad = at("fluid_grad", 24) or _indent("gcx = gxij\ngcy = gyij\ngmx = gxij\ngmy = gyij", 24)
+    wall_test = " or ".join(f"ti == {w}" for w in wall_tags) or "False"
+    wall_loop = ""
+    if wall_tags:
+        wall_loop = f'''        elif {wall_test}:
+            # continuity-evolved wall particle: continuity from fluid neighbours only
+            for row in range(-1, 2):
+                base = (cy + row) * ncx + cx
+                for j in range(cell_start[base - 1], cell_start[base + 2]):
+                    rx = xi - pos[0, j]
+                    ry = yi - pos[1, j]
+                    r2 = rx * rx + ry * ry
+                    if r2 < rs2 and r2 > 0.0 and tag[j] == FLUID:
+                        r = sqrt(r2)
+                        f = dw_norm * kernel_dwdq(r * inv_h) / r
+                        d += mass[j] * ((vxi - vel[0, j]) * f * rx + (vyi - vel[1, j]) * f * ry)
+'''
+    pass_sources = "\n".join(textwrap.dedent(ps.source) for ps in extra_passes)
+    source = f'''"""Generated by sphkit.physics.wcsph; do not edit.
+components: {", ".join(f"{s}={c.kind}" for s, c in components.items())}
+terms: {", ".join(t.name for t in terms) or "-"}
 """
 from math import sqrt
 
+import numpy as np
 from numba import njit, prange
 
-from sphkit.particles import FLUID, DUMMY
+from sphkit.particles import FLUID, DUMMY, REPULSIVE, INLET, INACTIVE, LOST
 {chr(10).join(imports)}
 
 
 @njit({JIT_FLAGS})
-def pressure_pass(rho, p, tag, ep):
+def pressure_pass(rho, p, ep):
     n = rho.shape[0]
     for i in prange(n):
         p[i] = eos_pressure(rho[i], ep)
 
 
 @njit({JIT_FLAGS})
-def rates_pass(pos, vel, rho, p, mass, tag, cell, cell_start, ncx, kp, ep, vp, gx, gy, drho, acc):
+def rates_pass({", ".join(args)}):
     n = rho.shape[0]
     inv_h = kp[0]
     rs2 = kp[1] * kp[1]
@@ -85,10 +207,10 @@ def rates_pass(pos, vel, rho, p, mass, tag, cell, cell_start, ncx, kp, ep, vp, g
     for i in prange(n):
         ti = tag[i]
         c = cell[i]
-        if c == sentinel or (ti != FLUID and ti != DUMMY):
-            drho[i] = 0.0
-            acc[0, i] = 0.0
-            acc[1, i] = 0.0
+        drho[i] = 0.0
+        acc[0, i] = 0.0
+        acc[1, i] = 0.0
+        if c == sentinel:
             continue
         xi = pos[0, i]
         yi = pos[1, i]
@@ -102,7 +224,7 @@ def rates_pass(pos, vel, rho, p, mass, tag, cell, cell_start, ncx, kp, ep, vp, g
         ax = 0.0
         ay = 0.0
         if ti == FLUID:
-            for row in range(-1, 2):
+{at("fluid_i", 12)}            for row in range(-1, 2):
                 base = (cy + row) * ncx + cx
                 for j in range(cell_start[base - 1], cell_start[base + 2]):
                     rx = xi - pos[0, j]
@@ -110,37 +232,31 @@ def rates_pass(pos, vel, rho, p, mass, tag, cell, cell_start, ncx, kp, ep, vp, g
                     r2 = rx * rx + ry * ry
                     if r2 < rs2 and r2 > 0.0:
                         r = sqrt(r2)
-                        f = dw_norm * kernel_dwdq(r * inv_h) / r
+{at("fluid_pair_pre", 24)}                        f = dw_norm * kernel_dwdq(r * inv_h) / r
                         gxij = f * rx
                         gyij = f * ry
-                        vx = vxi - vel[0, j]
+{grad}                        vx = vxi - vel[0, j]
                         vy = vyi - vel[1, j]
                         mj = mass[j]
-                        d += mj * (vx * gxij + vy * gyij)
                         rhoj = rho[j]
-                        pij = pi_r2 + p[j] / (rhoj * rhoj)
-{visc_term}                        ax -= mj * pij * gxij
-                        ay -= mj * pij * gyij
-            acc[0, i] = ax + gx
+                        d += mj * (vx * gcx + vy * gcy)
+{at("fluid_continuity", 24)}                        pij = pi_r2 + p[j] / (rhoj * rhoj)
+{at("fluid_momentum", 24)}                        ax -= mj * pij * gmx
+                        ay -= mj * pij * gmy
+{at("fluid_final", 12)}            acc[0, i] = ax + gx
             acc[1, i] = ay + gy
-        else:
-            # wall particle: continuity only (wall-wall pairs have v_ij = 0)
-            for row in range(-1, 2):
-                base = (cy + row) * ncx + cx
-                for j in range(cell_start[base - 1], cell_start[base + 2]):
-                    rx = xi - pos[0, j]
-                    ry = yi - pos[1, j]
-                    r2 = rx * rx + ry * ry
-                    if r2 < rs2 and r2 > 0.0 and tag[j] == FLUID:
-                        r = sqrt(r2)
-                        f = dw_norm * kernel_dwdq(r * inv_h) / r
-                        d += mass[j] * ((vxi - vel[0, j]) * f * rx + (vyi - vel[1, j]) * f * ry)
-            acc[0, i] = 0.0
-            acc[1, i] = 0.0
-        drho[i] = d
+{wall_loop}        drho[i] = d
+
+{pass_sources}
 '''
-    passes = [
-        ("pressure", f"p = {eos.kind}(ρ) for every particle"),
-        ("rates", "fluid: " + " + ".join(terms) + "; walls: continuity from fluid neighbours"),
-    ]
-    return PassSource(source, tuple(sorted(deps)), passes)
+    passes = [("pressure", f"p = {eos.kind}(ρ) for every particle")]
+    passes += [(ps.name, ps.description) for ps in extra_passes if ps.when == "pre_rates"]
+    described = ["continuity Σ m_j v_ij·∇W", "pressure gradient"]
+    described += [t.description for t in terms if t.description]
+    described.append("gravity")
+    walls = f"; walls ({', '.join(w.lower() for w in wall_tags)}): continuity from fluid neighbours" if wall_tags else ""
+    passes.append(("rates", "fluid: " + " + ".join(described) + walls))
+    passes += [(ps.name, ps.description) for ps in extra_passes if ps.when == "post_rates"]
+    passes += [(ps.name, f"every {ps.every} steps: {ps.description}") for ps in extra_passes
+               if ps.when == "periodic"]
+    return PassSource(source, tuple(sorted(deps)), passes, tuple(args), tuple(extra_passes))

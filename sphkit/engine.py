@@ -105,6 +105,8 @@ class Simulation:
         self._post = [(getattr(self.passes, x.func), x.args) for x in ps.extra_passes if x.when == "post_rates"]
         self._periodic = [(getattr(self.passes, x.func), x.args, x.every) for x in ps.extra_passes
                           if x.when == "periodic"]
+        self._term_diagnostics = {k: v for t in self.plan.terms for k, v in t.diagnostics.items()}
+        self._term_fields = {k: v for t in self.plan.terms for k, v in t.fields.items()}
         self.rho_floor = s.rho0 if getattr(comps["boundary"], "clamp", False) else -np.inf
         for name in ("pos0", "vel0"):
             self.particles.zeros(name, vector=True)
@@ -181,11 +183,13 @@ class Simulation:
             self.output_path, self.n_total, self.scales.dim,
             static={"mass": pa.in_id_order("mass"), "tag": pa.in_id_order("tag")},
             attrs=attrs,
-            fields=("position", "velocity", "density", "pressure", "lost"),
+            fields=("position", "velocity", "density", "pressure", "lost", *self._term_fields),
             diagnostics=("kinetic_energy", "total_mass", "max_speed", "n_lost", "dt",
-                         "density_min", "density_max"),
+                         "density_min", "density_max", *self._term_diagnostics),
             metadata={"density_min": ("kg m-3", "minimum fluid density"),
-                      "density_max": ("kg m-3", "maximum fluid density")},
+                      "density_max": ("kg m-3", "maximum fluid density"),
+                      **{k: v[:2] for k, v in self._term_diagnostics.items()},
+                      **{k: v[1:] for k, v in self._term_fields.items()}},
             static_attrs={"tag": {"flag_values": np.array(tags, dtype=np.int8),
                                   "flag_meanings": " ".join(TAG_NAMES[t] for t in tags)}},
         )
@@ -198,9 +202,11 @@ class Simulation:
         self.writer.write_frame(
             self.t,
             {"position": pa.in_id_order("pos"), "velocity": pa.in_id_order("vel"),
-             "density": pa.in_id_order("rho"), "pressure": pa.in_id_order("p"), "lost": lost},
+             "density": pa.in_id_order("rho"), "pressure": pa.in_id_order("p"), "lost": lost,
+             **{k: pa.in_id_order(v[0]) for k, v in self._term_fields.items()}},
             {"kinetic_energy": st.kinetic_energy, "total_mass": st.fluid_mass, "max_speed": st.vmax,
-             "n_lost": st.n_lost, "dt": dt, "density_min": st.rho_min, "density_max": st.rho_max},
+             "n_lost": st.n_lost, "dt": dt, "density_min": st.rho_min, "density_max": st.rho_max,
+             **{k: float(v[2](self)) for k, v in self._term_diagnostics.items()}},
         )
         self.pm.hook.sphkit_frame_written(run=self, frame_index=self.writer.n_frames - 1, time=self.t)
 

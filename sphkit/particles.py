@@ -41,8 +41,14 @@ class ParticleArrays:
         self._fields[name] = np.ascontiguousarray(array)
         return self._fields[name]
 
-    def zeros(self, name: str, vector: bool = False, dtype=np.float64) -> np.ndarray:
-        shape = (self.dim, self.n) if vector else (self.n,)
+    def zeros(self, name: str, vector: bool | int = False, dtype=np.float64) -> np.ndarray:
+        """A zero array: ``(n,)``; ``(dim, n)`` if ``vector`` is True; ``(k, n)`` if it is an int k."""
+        if vector is True:
+            shape = (self.dim, self.n)
+        elif vector:
+            shape = (int(vector), self.n)
+        else:
+            shape = (self.n,)
         return self.add(name, np.zeros(shape, dtype=dtype))
 
     def __getattr__(self, name):

@@ -24,6 +24,8 @@ BUILTIN_PLUGINS = (
     "sphkit.physics.eos",
     "sphkit.physics.viscosity",
     "sphkit.physics.correctors",
+    "sphkit.physics.filters",
+    "sphkit.physics.diffusion",
     "sphkit.physics.boundaries",
     "sphkit.physics.integrators",
     "sphkit.physics.cases",

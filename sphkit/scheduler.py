@@ -14,7 +14,7 @@ import numpy as np
 
 from sphkit.codegen import load_generated
 from sphkit.config.model import SLOTS
-from sphkit.particles import DUMMY, FLUID, TAG_NAMES
+from sphkit.particles import FLUID, TAG_NAMES
 
 
 @dataclass(frozen=True)
@@ -66,7 +66,7 @@ class Plan:
         for slot in SLOTS:
             comp = self.components[slot]
             params = comp.model_dump(exclude={"kind"})
-            lines.append(f"  {slot:<11} {comp.kind:<22} {params}")
+            lines.append(f"  {slot:<15} {comp.kind:<20} {params}")
         lines += [
             "scales:",
             f"  dx = {s.dx:g} m, h = {s.h:g} m, support = {s.support_radius:g} m, "
@@ -105,7 +105,7 @@ def build_plan(config) -> Plan:
         c0=c0, gravity=g, nu=nu, wall_layers=layers, depth=case.reference_depth(),
         dt0=integ.time_step(h, c0, 0.0, math.hypot(*g), nu),
     )
-    geometry = case.build(layers)
+    geometry = case.build(boundary.wall_layers(support, dx))
     terms = [t for slot in SLOTS for t in comps[slot].wcsph_terms(scales)]
     pass_source = generate(comps, dim, terms)
     stages = [("neighbours", f"cell list (cells ≥ {support:g} m) by counting sort; particles reordered by cell")]
@@ -139,7 +139,7 @@ def initial_particles(plan: Plan):
     pa.add("rho", eos.density(p, s.c0).astype(np.float64))
     pa.add("p", p.astype(np.float64))
     pa.add("mass", np.full(n, s.mass))
-    pa.add("tag", np.concatenate([np.full(nf, FLUID, np.int8), np.full(nw, DUMMY, np.int8)]))
+    pa.add("tag", np.concatenate([np.full(nf, FLUID, np.int8), geo.wall_tags.astype(np.int8)]))
     pa.add("pid", np.arange(n, dtype=np.int64))
     pa.zeros("drho")
     pa.zeros("acc", vector=True)

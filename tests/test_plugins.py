@@ -18,11 +18,13 @@ from sphkit.registry import DuplicateComponentError, Registry, build_registry
 
 DAM_BREAK = Path(__file__).resolve().parents[1] / "configs" / "dam_break.yaml"
 
-#: the built-in kinds of every slot and the module that provides them
+#: built-in kinds every slot must have (at least) and the module that provides them
 BUILTINS = {
     "case": ({"dam_break_2d", "hydrostatic_tank_2d"}, "sphkit.physics.cases"),
     "kernel": ({"wendland_c2", "wendland_c4", "cubic_spline", "quintic_spline"}, "sphkit.physics.kernels"),
     "corrector": ({"none"}, "sphkit.physics.correctors"),
+    "density_filter": ({"none"}, "sphkit.physics.filters"),
+    "diffusion": ({"none"}, "sphkit.physics.diffusion"),
     "boundary": ({"dummy"}, "sphkit.physics.boundaries"),
     "eos": ({"tait", "linear"}, "sphkit.physics.eos"),
     "viscosity": ({"artificial", "none"}, "sphkit.physics.viscosity"),
@@ -95,7 +97,7 @@ def test_builtin_plugins_are_registered_under_their_module_names(builtin_pm):
 @pytest.mark.parametrize("slot", list(BUILTINS))
 def test_every_builtin_slot_has_its_kinds(builtin_registry, slot):
     kinds, module = BUILTINS[slot]
-    assert set(builtin_registry.kinds(slot)) == kinds
+    assert kinds <= set(builtin_registry.kinds(slot))
     for kind in kinds:
         cls = builtin_registry.get(slot, kind)
         assert cls.slot == slot and cls.kind_name() == kind

@@ -17,6 +17,8 @@ SLOTS: dict[str, str | None] = {
     "case": None,
     "kernel": "wendland_c2",
     "corrector": "none",
+    "density_filter": "none",
+    "diffusion": "none",
     "boundary": "dummy",
     "eos": "tait",
     "viscosity": "artificial",

@@ -7,6 +7,8 @@ each wall face. Wall corners are filled by the same lattice, so a corner has ful
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 
@@ -25,16 +27,44 @@ def fill_rectangle(x0: float, y0: float, width: float, height: float, dx: float)
     return np.vstack([X.ravel(), Y.ravel()])
 
 
-def tank_walls(width: float, height: float, dx: float, layers: int) -> np.ndarray:
+@dataclass(frozen=True)
+class WallLayer:
+    """One layer of wall particles parallel to the wall faces.
+
+    ``offset`` [m] is the distance behind the face (0 = on the face), ``spacing`` [m] the
+    particle spacing along the layer, ``tag`` the particle tag of the layer.
+    """
+
+    offset: float
+    spacing: float
+    tag: int
+
+
+def dummy_layers(n: int, dx: float, tag: int, first: float = 0.5) -> list[WallLayer]:
+    """``n`` lattice layers of spacing dx at offsets (first + k)·dx, k = 0 … n−1."""
+    return [WallLayer((first + k) * dx, dx, tag) for k in range(n)]
+
+
+def tank_walls(width: float, height: float, layers: list[WallLayer]) -> tuple[np.ndarray, np.ndarray]:
     """Wall particles of an open-top tank whose inner faces are x = 0, x = width and y = 0.
 
-    ``layers`` rows of spacing ``dx`` behind each face, up to the tank height [m]. Returns (2, n).
+    Each layer at offset d is the contour y = −d (from x = −d to width + d) and x = −d,
+    x = width + d (from y = −d up to, not including, the tank height), sampled every
+    ``spacing`` from the corners; with offsets (k + ½)dx and spacing dx this is the square
+    lattice continued around the corners, so a corner has full kernel support.
+    Returns positions (2, n) [m] and tags (n,) int8.
     """
-    nx = int(round(width / dx))
-    ny = int(round(height / dx))
-    i = np.arange(-layers, nx + layers)
-    j = np.arange(-layers, ny)
-    I, J = np.meshgrid(i, j, indexing="xy")
-    inside = (I >= 0) & (I < nx) & (J >= 0)
-    I, J = I[~inside], J[~inside]
-    return np.vstack([(I + 0.5) * dx, (J + 0.5) * dx])
+    xs, ys, tags = [], [], []
+    for layer in layers:
+        d, s = layer.offset, layer.spacing
+        nb = int(round((width + 2 * d) / s))
+        bx = -d + np.arange(nb + 1) * s
+        ny = int(np.ceil((height + d) / s - 1e-9))
+        sy = -d + np.arange(1, ny) * s
+        sy = sy[sy < height - 1e-9 * s]
+        lx = np.concatenate([bx, np.full(sy.size, -d), np.full(sy.size, width + d)])
+        ly = np.concatenate([np.full(bx.size, -d), sy, sy])
+        xs.append(lx)
+        ys.append(ly)
+        tags.append(np.full(lx.size, layer.tag, dtype=np.int8))
+    return np.vstack([np.concatenate(xs), np.concatenate(ys)]), np.concatenate(tags)

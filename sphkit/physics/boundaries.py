@@ -12,6 +12,8 @@ from typing import Annotated, ClassVar, Literal
 from pydantic import Field
 
 from sphkit.config.base import Component
+from sphkit.geometry.lattice import dummy_layers
+from sphkit.particles import DUMMY
 from sphkit.plugins import hookimpl
 
 
@@ -22,6 +24,10 @@ class Boundary(Component):
 
     def n_layers(self, support_radius: float, dx: float) -> int:
         """Number of wall-particle layers behind each wall face."""
+        raise NotImplementedError
+
+    def wall_layers(self, support_radius: float, dx: float) -> list:
+        """The :class:`~sphkit.geometry.lattice.WallLayer` list a case turns into particles."""
         raise NotImplementedError
 
 
@@ -54,6 +60,10 @@ class Dummy(Boundary):
         if self.layers == "auto":
             return int(math.ceil(support_radius / dx - 1e-9))
         return int(self.layers)
+
+    def wall_layers(self, support_radius, dx):
+        # lattice layers at (k + ½)dx behind the face: the fluid lattice continued
+        return dummy_layers(self.n_layers(support_radius, dx), dx, DUMMY)
 
 
 @hookimpl

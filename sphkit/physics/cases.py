@@ -27,6 +27,8 @@ class CaseGeometry:
 
     fluid: np.ndarray
     walls: np.ndarray
+    #: tag of every wall particle (int8)
+    wall_tags: np.ndarray
     #: box [m] that particles must stay in; a fluid particle leaving it is lost
     domain_lo: tuple[float, ...]
     domain_hi: tuple[float, ...]
@@ -55,7 +57,9 @@ class Case(Component):
         """Depth H [m] used to scale hydrostatic pressure and times (√(H/g))."""
         raise NotImplementedError
 
-    def build(self, wall_layers: int) -> CaseGeometry:
+    def build(self, wall_layers: list) -> CaseGeometry:
+        """Particles of the scene; ``wall_layers`` (:class:`~sphkit.geometry.lattice.WallLayer`
+        list) comes from the boundary model."""
         raise NotImplementedError
 
 
@@ -86,13 +90,13 @@ class DamBreak2D(Case):
     def build(self, wall_layers):
         dx = self.dx
         fluid = fill_rectangle(0.0, 0.0, self.column[0], self.column[1], dx)
-        walls = tank_walls(self.tank[0], self.tank[1], dx, wall_layers)
+        walls, wall_tags = tank_walls(self.tank[0], self.tank[1], wall_layers)
         H = self.column[1]
         fluid_depth = np.clip(H - fluid[1], 0.0, None)
         under_column = walls[0] < self.column[0]
         wall_depth = np.where(under_column, np.clip(H - walls[1], 0.0, None), 0.0)
-        margin = (wall_layers + 1) * dx
-        return CaseGeometry(fluid, walls, (-margin, -margin),
+        margin = _margin(wall_layers, dx)
+        return CaseGeometry(fluid, walls, wall_tags, (-margin, -margin),
                             (self.tank[0] + margin, 2.0 * self.tank[1]), fluid_depth, wall_depth)
 
 
@@ -120,11 +124,16 @@ class HydrostaticTank2D(Case):
     def build(self, wall_layers):
         dx = self.dx
         fluid = fill_rectangle(0.0, 0.0, self.tank[0], self.depth, dx)
-        walls = tank_walls(self.tank[0], self.tank[1], dx, wall_layers)
+        walls, wall_tags = tank_walls(self.tank[0], self.tank[1], wall_layers)
         H = self.depth
-        margin = (wall_layers + 1) * dx
-        return CaseGeometry(fluid, walls, (-margin, -margin), (self.tank[0] + margin, 2.0 * self.tank[1]),
+        margin = _margin(wall_layers, dx)
+        return CaseGeometry(fluid, walls, wall_tags, (-margin, -margin), (self.tank[0] + margin, 2.0 * self.tank[1]),
                             np.clip(H - fluid[1], 0.0, None), np.clip(H - walls[1], 0.0, None))
+
+
+def _margin(wall_layers, dx: float) -> float:
+    """Domain margin [m] beyond the tank faces: the wall layers plus one dx."""
+    return max((layer.offset for layer in wall_layers), default=0.0) + dx
 
 
 @hookimpl

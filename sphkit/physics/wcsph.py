@@ -65,8 +65,13 @@ class Term:
     passes: tuple[PassSpec, ...] = ()
     #: runtime values of the extra arguments that are not particle arrays (tuples, floats)
     params: dict = field(default_factory=dict)
-    #: extra per-particle arrays the term needs: name → (vector?, dtype)
+    #: extra per-particle arrays the term needs: name → (components, dtype); components is
+    #: False for (n,), True for (dim, n) or an int k for (k, n)
     arrays: dict = field(default_factory=dict)
+    #: per-frame scalar diagnostics: name → (units, long_name, function(sim) → float)
+    diagnostics: dict = field(default_factory=dict)
+    #: per-frame particle fields written to the output: output name → (array name, units, long_name)
+    fields: dict = field(default_factory=dict)
     #: tags of non-fluid particles whose density the rates pass evolves by continuity
     continuity_tags: tuple[str, ...] = ()
 

@@ -133,7 +133,9 @@ def initial_particles(plan: Plan):
     n = nf + nw
     pa = ParticleArrays(s.dim, n)
     pa.add("pos", np.hstack([geo.fluid, geo.walls]).astype(np.float64))
-    pa.zeros("vel", vector=True)
+    vel = pa.zeros("vel", vector=True)
+    if geo.fluid_velocity is not None:
+        vel[:, :nf] = geo.fluid_velocity
     g = math.hypot(*s.gravity)
     p = s.rho0 * g * np.concatenate([geo.fluid_depth, geo.wall_depth])
     pa.add("rho", eos.density(p, s.c0).astype(np.float64))

@@ -35,6 +35,8 @@ class CaseGeometry:
     #: hydrostatic pressure p(x) [Pa] per unit ρ0 g, i.e. the depth [m] below the free surface
     fluid_depth: np.ndarray
     wall_depth: np.ndarray
+    #: initial fluid velocity (dim, n_fluid) [m s-1]; None = at rest
+    fluid_velocity: np.ndarray | None = None
 
 
 class Case(Component):

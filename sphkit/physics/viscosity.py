@@ -75,7 +75,7 @@ class Artificial(Viscosity):
             dependencies=(__name__,),
             args=("vp",),
             params={"vp": self.params(scales.h, scales.c0)},
-            code={"fluid_momentum": "pij += visc_pi(vx * rx + vy * ry, r2, 0.5 * (rhoi + rhoj), vp)"},
+            code={"fluid_momentum": "pij += visc_pi(vvx * rx + vvy * ry, r2, 0.5 * (rhoi + rhoj), vp)"},
         )]
 
     def kinematic_viscosity(self, h, c0, dim):

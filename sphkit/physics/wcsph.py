@@ -18,6 +18,8 @@ Insertion points of the rates pass (fluid particle i, neighbour j with r < suppo
   ``fluid_grad``      after the raw gradient (gxij, gyij): may set the continuity gradient
                       (gcx, gcy) and the momentum gradient (gmx, gmy)
   ``fluid_continuity`` after d += m_j v_ij·∇W (δ-SPH diffusion adds to d)
+  ``fluid_visc_velocity`` may set (vvx, vvy), the relative velocity the viscous term uses
+                      (default v_ij; a no-slip wall model substitutes its ghost velocity)
   ``fluid_momentum``  after pij = p_i/ρ_i² + p_j/ρ_j² (viscosity adds Π_ij to pij)
   ``fluid_final``     after the neighbour loop (ax, ay, d before gravity)
 """
@@ -159,12 +161,13 @@ def generate(components: dict, dim: int, terms: list[Term]) -> PassSource:
     def at(point: str, spaces: int) -> str:
         return "".join(_indent(s, spaces) for s in code.get(point, []))
 
-    known = {"fluid_i", "fluid_pair_pre", "fluid_grad", "fluid_continuity", "fluid_momentum",
-             "fluid_final"}
+    known = {"fluid_i", "fluid_pair_pre", "fluid_grad", "fluid_continuity", "fluid_visc_velocity",
+             "fluid_momentum", "fluid_final"}
     unknown = set(code) - known
     if unknown:
         raise ValueError(f"unknown insertion point(s) {sorted(unknown)}; known: {sorted(known)}")
     grad = at("fluid_grad", 24) or _indent("gcx = gxij\ngcy = gyij\ngmx = gxij\ngmy = gyij", 24)
+    visc_velocity = at("fluid_visc_velocity", 24) or _indent("vvx = vx\nvvy = vy", 24)
     wall_test = " or ".join(f"ti == {w}" for w in wall_tags) or "False"
     wall_loop = ""
     if wall_tags:
@@ -245,7 +248,7 @@ def rates_pass({", ".join(args)}):
                         mj = mass[j]
                         rhoj = rho[j]
                         d += mj * (vx * gcx + vy * gcy)
-{at("fluid_continuity", 24)}                        pij = pi_r2 + p[j] / (rhoj * rhoj)
+{at("fluid_continuity", 24)}{visc_velocity}                        pij = pi_r2 + p[j] / (rhoj * rhoj)
 {at("fluid_momentum", 24)}                        ax -= mj * pij * gmx
                         ay -= mj * pij * gmy
 {at("fluid_final", 12)}            acc[0, i] = ax + gx

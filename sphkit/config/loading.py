@@ -51,7 +51,11 @@ def read_yaml(path: str | Path, _seen: tuple = ()) -> dict:
 
 
 def apply_overrides(data: dict, overrides: list[str]) -> dict:
-    """Apply ``dotted.key=value`` overrides; values are parsed as YAML scalars/flow values."""
+    """Apply ``dotted.key=value`` overrides; values are parsed as YAML scalars/flow values.
+
+    Changing a section's ``kind`` drops that section's other keys (they belonged to the old
+    kind); set new parameters after it: ``--set boundary.kind=dummy --set boundary.layers=4``.
+    """
     data = copy.deepcopy(data)
     for item in overrides:
         if "=" not in item:
@@ -70,6 +74,8 @@ def apply_overrides(data: dict, overrides: list[str]) -> dict:
             if not isinstance(nxt, dict):
                 raise ConfigError(f"--set {key}: {part!r} is not a mapping")
             node = nxt
+        if parts[-1] == "kind" and node.get("kind") not in (None, value):
+            node.clear()  # the old kind's parameters do not apply to the new kind
         node[parts[-1]] = value
     return data
 

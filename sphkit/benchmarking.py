@@ -1,0 +1,43 @@
+"""Helpers for the scripts in ``benchmarks/``: where the time of a step goes."""
+
+from __future__ import annotations
+
+import statistics
+import time
+
+
+def _median_time(fn, repeats: int) -> float:
+    fn()
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return statistics.median(times)
+
+
+def stage_breakdown(sim, repeats: int = 20) -> dict:
+    """Median seconds per call of each stage of one rate evaluation and of the step's updates.
+
+    Stages: neighbour build (cell keys, counting sort, reorder), the pressure pass, each
+    pre/post pass, the rates pass, the fluid statistics (dt and guards) and one output frame.
+    """
+    out = {}
+    out["neighbours"] = _median_time(sim.neighbours, repeats)
+    pa = sim.particles
+    out["pressure_pass"] = _median_time(lambda: sim.passes.pressure_pass(pa.rho, pa.p, sim.params["ep"]), repeats)
+    for func, names in sim._pre:
+        out[func.__name__] = _median_time(lambda f=func, a=names: sim._call(f, a), repeats)
+    out["rates_pass"] = _median_time(lambda: sim._call(*sim._rates), repeats)
+    for func, names in sim._post:
+        out[func.__name__] = _median_time(lambda f=func, a=names: sim._call(f, a), repeats)
+    out["stats"] = _median_time(sim.stats, repeats)
+    integ = sim.integrator
+    dt = 1e-12
+    t_eval = out["neighbours"] + out["pressure_pass"] + out["rates_pass"] + sum(
+        v for k, v in out.items() if k not in ("neighbours", "pressure_pass", "rates_pass", "stats"))
+    t_step = _median_time(lambda: integ.step(sim, dt), repeats)
+    out["integrator_updates"] = max(t_step - integ.evaluations_per_step * t_eval, 0.0)
+    out["step_total"] = t_step
+    out["particles"] = sim.n_total
+    return out

@@ -46,7 +46,7 @@ class CellGrid:
 
 
 @njit(parallel=True, **JIT)
-def assign_cells(pos, tag, lo0, lo1, inv_size, ncx, ncy, keys):
+def assign_cells(pos, tag, lo0, lo1, hi0, hi1, inv_size, ncx, ncy, keys):
     """Cell key of every particle; a fluid particle outside the interior becomes LOST.
 
     LOST and INACTIVE particles get the sentinel key ncx*ncy (sorted after every cell).
@@ -60,11 +60,14 @@ def assign_cells(pos, tag, lo0, lo1, inv_size, ncx, ncy, keys):
         if t == LOST or t == INACTIVE:
             keys[i] = sentinel
             continue
-        fx = (pos[0, i] - lo0) * inv_size
-        fy = (pos[1, i] - lo1) * inv_size
+        x = pos[0, i]
+        y = pos[1, i]
+        # compare coordinates, not scaled offsets (which can round onto the edge);
         # NaN compares false, so a NaN position is also outside
-        if fx >= 0.0 and fx < ncx - 2 and fy >= 0.0 and fy < ncy - 2:
-            keys[i] = (int(fy) + 1) * ncx + int(fx) + 1
+        if x >= lo0 and x < hi0 and y >= lo1 and y < hi1:
+            cx = min(int((x - lo0) * inv_size), ncx - 3)
+            cy = min(int((y - lo1) * inv_size), ncy - 3)
+            keys[i] = (cy + 1) * ncx + cx + 1
         else:
             keys[i] = sentinel
             if t == FLUID:
@@ -106,8 +109,9 @@ class CellList:
         first index of each cell. Returns the number of particles newly marked lost.
         """
         g = self.grid
-        lost = assign_cells(particles.pos, particles.tag, g.lo[0], g.lo[1], 1.0 / g.cell_size,
-                            g.ncx, g.ncy, self.keys)
+        hi = g.hi
+        lost = assign_cells(particles.pos, particles.tag, g.lo[0], g.lo[1], hi[0], hi[1],
+                            1.0 / g.cell_size, g.ncx, g.ncy, self.keys)
         counting_sort(self.keys, g.ncells, self.perm, self.cell_start)
         if "cell" not in particles:
             particles.add("cell", self.keys.copy())

@@ -29,7 +29,11 @@ from __future__ import annotations
 import textwrap
 from dataclasses import dataclass, field
 
-JIT_FLAGS = "parallel=True, cache=True, error_model='numpy', fastmath=False"
+#: Pass loops allow floating-point reassociation and contraction (FMA) and nothing else of
+#: fastmath: without 'reassoc' LLVM may not reorder the neighbour sums and so never vectorises
+#: them (measured 1.5–1.9× on the rates pass); 'nnan'/'ninf' stay off so NaN guards still work.
+#: Results stay deterministic for a given build and thread count.
+JIT_FLAGS = "parallel=True, cache=True, error_model='numpy', fastmath={'reassoc', 'contract'}"
 
 #: arguments of the rates pass every scene has; terms append theirs
 BASE_ARGS = ("pos", "vel", "rho", "p", "mass", "tag", "cell", "cell_start", "ncx", "kp", "ep",

@@ -308,6 +308,7 @@ class _Progress:
         return self
 
     def update(self, t, steps, st):
+        self._t = t
         now = _time.perf_counter()
         if self.rich_bar:
             if now - self._last > 0.2:
@@ -323,6 +324,6 @@ class _Progress:
 
     def __exit__(self, *exc):
         if self.rich_bar:
-            self._p.update(self._task, completed=min(self.t_end, self._p.tasks[0].completed))
+            self._p.update(self._task, completed=getattr(self, "_t", 0.0))
             self._p.__exit__(*exc)
         return False

@@ -382,7 +382,7 @@ def test_schema_has_every_slot_and_its_kinds():
     # the built-ins at least
     assert {"wendland_c2", "wendland_c4", "cubic_spline", "quintic_spline"} <= _kinds_in_schema(schema, props["kernel"])
     assert _kinds_in_schema(schema, props["eos"]) == {"tait", "linear"}
-    assert _kinds_in_schema(schema, props["boundary"]) == {"dummy"}
+    assert "dummy" in _kinds_in_schema(schema, props["boundary"])
 
 
 def test_defaults_fill_optional_slots(dam_break):

@@ -1,8 +1,33 @@
-"""Periodic density re-initialisation (slot ``density_filter``)."""
+"""Periodic density re-initialisation (slot ``density_filter``).
+
+An active filter contributes one ``periodic`` pass (:class:`~sphkit.physics.wcsph.PassSpec`),
+which the engine runs after every ``every``-th step on a fresh neighbour build
+(``reference/physics.md`` §1(e)):
+
+``shepard``  zeroth order, ρ_i ← Σ_j m_j W_ij / Σ_j V_j W_ij, V_j = m_j/ρ_j
+             (Panizzo 2004; the SPHysics-family Shepard filter).
+``mls``      first order, ρ_i ← Σ_j m_j W^MLS_ij, W^MLS_ij = β(x_i)·p_ij W_ij,
+             p_ij = (1, x_i − x_j, y_i − y_j), β = A⁻¹(1, 0, 0)ᵀ, A = Σ_j V_j W_ij p_ij p_ijᵀ
+             (Dilts 1999 IJNME 44:1115; Colagrossi & Landrini 2003 JCP 191:448).
+
+Both sums run over every neighbour j within the kernel support, i itself included (the self
+term W(0)); only fluid particles are re-initialised, wall densities are left to the boundary
+model. The pass is race-free: a gather loop reads the pre-filter ρ_j of every neighbour and
+writes ``rho_filtered``; a second ``prange`` loop in the same compiled function copies it back.
+
+The kernel normalisation σ/h^d cancels in both filters, so the passes use the shape function
+w(q) alone; MLS works in the coordinates (x_i − x_j)/R, R the support radius, which leaves ρ_i
+unchanged (the first component of A⁻¹b is invariant under diag(1, 1/R, 1/R) scaling) and
+keeps A of order one.
+"""
 
 from __future__ import annotations
 
+import textwrap
 from typing import ClassVar, Literal
+
+import numpy as np
+from pydantic import Field
 
 from sphkit.config.base import Component
 from sphkit.plugins import hookimpl
@@ -20,6 +45,194 @@ class NoFilter(DensityFilter):
     kind: Literal["none"] = "none"
 
 
+#: arguments of a filter pass (before the filter's own parameters)
+_ARGS = ("pos", "rho", "mass", "tag", "cell", "cell_start", "ncx", "kp", "rho_filtered")
+
+# second loop of a filter pass: copy the gathered densities back (appended to the body of the
+# function that ``neighbour_pass`` generates, whose n and sentinel it reuses)
+_COPY_BACK = '''
+    for i in prange(n):
+        if tag[i] == FLUID and cell[i] != sentinel:
+            rho[i] = rho_filtered[i]
+'''
+
+
+class PeriodicDensityFilter(DensityFilter):
+    """Common options of the summation filters (not a selectable kind itself).
+
+    ``include_walls`` (default True) lets wall particles (every non-fluid tag in the neighbour
+    lists: DUMMY, REPULSIVE, INLET) enter the sums with their current mass and density. This is
+    the practice of SPHysics-family codes with their dynamic (DBC) boundary particles, and it
+    matches this code's dummy walls: they already enter the fluid's continuity and momentum sums
+    as ordinary particles, and their density follows the continuity equation (clamped ≥ ρ0).
+    Including them keeps the stencil of a fluid particle next to a wall complete, so the filter
+    does not pull the near-wall density towards that of the fluid above it (a hydrostatic
+    gradient would otherwise be biased low at the bed). ``include_walls: false`` sums over
+    fluid neighbours only, as Panizzo's (2004) filter for a free fluid and PySPH's
+    ``density_correction.py`` with the fluid as the only source; use it with a wall model
+    whose densities are not meaningful. Shepard's (and MLS's) normalisation makes either choice exact for a
+    constant field, near the free surface as well: the truncated support is renormalised.
+    """
+
+    every: int = Field(30, ge=1, description="apply the filter after every this many steps [-] "
+                       "(SPHysics ndt_FilterPerform default 30)")
+    include_walls: bool = Field(True, description="wall particles enter the filter sums with "
+                                "their current density (SPHysics/DualSPHysics); false: fluid "
+                                "neighbours only (Panizzo 2004)")
+
+    #: name of the compiled pass function in the generated module
+    func_name: ClassVar[str] = ""
+
+    def pass_params(self) -> dict:
+        """Runtime parameters of the pass (pass argument name → value)."""
+        return {}
+
+    def pass_code(self) -> tuple[str, str, str]:
+        """``(i_setup, pair, i_final)`` snippets of the gather loop (see ``neighbour_pass``)."""
+        raise NotImplementedError
+
+    def pass_description(self) -> str:
+        raise NotImplementedError
+
+    def _pair(self, body: str) -> str:
+        if self.include_walls:
+            return body
+        # fluid neighbours only (i itself is fluid, so the self term stays)
+        return "if tag[j] == FLUID:\n" + textwrap.indent(textwrap.dedent(body).strip("\n"), "    ")
+
+    def wcsph_terms(self, scales):
+        from sphkit.physics.wcsph import PassSpec, Term, neighbour_pass
+
+        params = self.pass_params()
+        args = _ARGS + tuple(params)
+        i_setup, pair, i_final = self.pass_code()
+        source = neighbour_pass(self.func_name, args, i_setup, self._pair(pair), i_final,
+                                i_filter="tag[i] == FLUID") + _COPY_BACK
+        spec = PassSpec(name=f"{self.kind} filter", func=self.func_name, source=source, args=args,
+                        when="periodic", every=int(self.every), description=self.pass_description())
+        # no Term.description: that text would be listed under the rates pass
+        return [Term(name=f"{self.kind}_density_filter", passes=(spec,), params=params,
+                     arrays={"rho_filtered": (False, np.float64)})]
+
+    def _over(self) -> str:
+        return "fluid + wall neighbours" if self.include_walls else "fluid neighbours only"
+
+
+class ShepardFilter(PeriodicDensityFilter):
+    """Shepard (zeroth-order) density re-initialisation, ρ_i ← Σ_j m_j W_ij / Σ_j V_j W_ij.
+
+    Panizzo (2004) PhD thesis; the SPHysics-family Shepard filter; PySPH
+    ``ShepardFilterPreStep``/``ShepartFilter``. Reproduces a constant density exactly for any particle arrangement,
+    including a truncated support at the free surface. Applied to fluid particles every
+    ``every`` steps; see :class:`PeriodicDensityFilter` for ``include_walls``.
+    """
+
+    kind: Literal["shepard"] = "shepard"
+    func_name: ClassVar[str] = "shepard_filter_pass"
+
+    def pass_code(self):
+        i_setup = "num = 0.0\nden = 0.0"
+        pair = """
+            mw = mass[j] * kernel_w(r * kp[0])
+            num += mw
+            den += mw / rho[j]
+        """
+        # den > 0: the self term m_i W(0)/ρ_i is always there
+        i_final = "rho_filtered[i] = num / den"
+        return i_setup, pair, i_final
+
+    def pass_description(self):
+        return f"Shepard density filter ρ_i = Σ m_j W_ij / Σ V_j W_ij over {self._over()} (fluid i)"
+
+
+class MLSFilter(PeriodicDensityFilter):
+    """First-order moving-least-squares density re-initialisation (Dilts 1999; Colagrossi &
+    Landrini 2003), ρ_i ← Σ_j m_j β(x_i)·p_ij W_ij; reproduces linear density fields exactly.
+
+    A (3×3, symmetric) is solved per particle in closed form (cofactors), in coordinates
+    (x_i − x_j)/R, R the support radius. Where A is ill-conditioned the particle gets the
+    Shepard value instead. With a = A_00 (the Shepard sum Σ V_j W_ij), μ = (A_01, A_02)/a the
+    offset of the weighted neighbour cloud and Σ = A_xx/a − μμᵀ its 2×2 weighted covariance,
+    det A = a³ det Σ and the MLS value is the Shepard value b_0/a minus μᵀΣ⁻¹(b_x − b_0 μ)/a
+    (b = Σ_j m_j W_ij p_ij): the solve degrades exactly when the cloud is thin in some
+    direction. The criterion is therefore on the cloud's standard
+    deviation in its thinnest direction, σ_min = √λ_min(Σ): MLS is used where
+    σ_min > ``min_spread``·R, else Shepard. It is dimensionless and independent of the particle
+    volume; in units of R it depends little on the kernel. Measured on the initial lattices
+    (Wendland C2/C4, cubic, quintic; h = 1–2 dx): σ_min/R = 0.23–0.28 inside the fluid,
+    0.15–0.19 at a flat free surface, at a corner of the fluid or (fluid-only sums) at a wall,
+    ≥ 0.08 on such surfaces with positions disordered by ±0.4 dx. It tends to 0 for an isolated
+    particle, a pair, a single-file filament or a nearly collinear splash, where the linear fit
+    would extrapolate noise. The default 0.05 keeps MLS on every regular or disordered surface
+    and corner and falls back only for such degenerate stencils.
+    """
+
+    kind: Literal["mls"] = "mls"
+    min_spread: float = Field(0.05, gt=0.0, lt=0.25, description="MLS where the neighbours' "
+                              "weighted standard deviation in their thinnest direction exceeds "
+                              "this × support radius, else Shepard [-]")
+    func_name: ClassVar[str] = "mls_filter_pass"
+
+    def pass_params(self):
+        return {"mls_min_var": float(self.min_spread) ** 2}
+
+    def pass_code(self):
+        i_setup = """
+            a00 = 0.0
+            a01 = 0.0
+            a02 = 0.0
+            a11 = 0.0
+            a12 = 0.0
+            a22 = 0.0
+            b0 = 0.0
+            b1 = 0.0
+            b2 = 0.0
+        """
+        # p_ij in units of R = kp[1]; A = Σ V_j W p pᵀ, b = Σ m_j W p
+        pair = """
+            wij = kernel_w(r * kp[0])
+            sx = rx / kp[1]
+            sy = ry / kp[1]
+            mw = mass[j] * wij
+            vw = mw / rho[j]
+            a00 += vw
+            a01 += vw * sx
+            a02 += vw * sy
+            a11 += vw * sx * sx
+            a12 += vw * sx * sy
+            a22 += vw * sy * sy
+            b0 += mw
+            b1 += mw * sx
+            b2 += mw * sy
+        """
+        # thinnest direction of the weighted neighbour cloud: λ_min of its covariance Σ;
+        # then ρ_i = βᵀb, β = A⁻¹e0 = (first row of the cofactors of A)/det A
+        i_final = """
+            mx = a01 / a00
+            my = a02 / a00
+            s11 = a11 / a00 - mx * mx
+            s22 = a22 / a00 - my * my
+            s12 = a12 / a00 - mx * my
+            hd = 0.5 * (s11 - s22)
+            lam_min = 0.5 * (s11 + s22) - sqrt(hd * hd + s12 * s12)
+            if lam_min > mls_min_var:
+                c00 = a11 * a22 - a12 * a12
+                c01 = a02 * a12 - a01 * a22
+                c02 = a01 * a12 - a02 * a11
+                det = a00 * c00 + a01 * c01 + a02 * c02
+                rho_filtered[i] = (c00 * b0 + c01 * b1 + c02 * b2) / det
+            else:
+                rho_filtered[i] = b0 / a00
+        """
+        return i_setup, pair, i_final
+
+    def pass_description(self):
+        return (f"MLS (first-order) density filter ρ_i = Σ m_j β·p_ij W_ij over {self._over()} "
+                f"(fluid i; Shepard where the neighbours' spread σ_min ≤ {self.min_spread:g} R)")
+
+
 @hookimpl
 def sphkit_add_components(registry):
     registry.add(NoFilter)
+    registry.add(ShepardFilter)
+    registry.add(MLSFilter)

@@ -118,6 +118,8 @@ def build_plan(config) -> Plan:
     ))
     if getattr(boundary, "clamp", False):
         stages.append(("wall clamp", "wall density kept ≥ ρ0 after each update"))
+    stages += [(ps.name, f"after every {ps.every} steps (fresh neighbour build + pressure): {ps.description}")
+               for ps in pass_source.extra_passes if ps.when == "periodic"]
     stages.append(("output", f"netCDF frame every {config.output.every:g} s"))
     return Plan(comps, scales, geometry, pass_source, stages, terms)
 

@@ -269,6 +269,4 @@ def rates_pass({", ".join(args)}):
     walls = f"; walls ({', '.join(w.lower() for w in wall_tags)}): continuity from fluid neighbours" if wall_tags else ""
     passes.append(("rates", "fluid: " + " + ".join(described) + walls))
     passes += [(ps.name, ps.description) for ps in extra_passes if ps.when == "post_rates"]
-    passes += [(ps.name, f"every {ps.every} steps: {ps.description}") for ps in extra_passes
-               if ps.when == "periodic"]
     return PassSource(source, tuple(sorted(deps)), passes, tuple(args), tuple(extra_passes))

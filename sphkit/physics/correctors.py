@@ -1,10 +1,18 @@
-"""Kernel gradient correctors (slot ``corrector``)."""
+"""Kernel gradient correctors (slot ``corrector``).
+
+A corrector replaces the raw kernel gradient ∇_i W_ij of the continuity and momentum sums by a
+corrected one. An inactive corrector contributes nothing to the compiled passes.
+"""
 
 from __future__ import annotations
 
 from typing import ClassVar, Literal
 
+import numpy as np
+from pydantic import Field
+
 from sphkit.config.base import Component
+from sphkit.particles import FLUID
 from sphkit.plugins import hookimpl
 
 
@@ -24,6 +32,228 @@ class NoCorrector(Corrector):
     kind: Literal["none"] = "none"
 
 
+# --------------------------------------------------------------------------------------------
+# KGC: kernel gradient correction (renormalisation)
+# --------------------------------------------------------------------------------------------
+def gradient_moment(positions, volumes, i: int, kernel, h: float) -> np.ndarray:
+    """M_i = Σ_j V_j ∇_i W_ij ⊗ (x_j − x_i), the d×d matrix that KGC inverts, in any dimension.
+
+    ``positions`` (n, d) [m], ``volumes`` V_j = m_j/ρ_j (n,) [m^d], ``h`` [m]; every particle j
+    with 0 < r_ij < support·h contributes, ∇_i W_ij = dW/dr (x_i − x_j)/r. M is dimensionless,
+    M_ab = Σ_j V_j (∇_i W_ij)_a (x_j − x_i)_b; it tends to the identity for a full support
+    (Bonet & Lok 1999 eq. 45 before the inverse). A numpy reference for tests and analysis,
+    not used by the compiled passes.
+    """
+    x = np.asarray(positions, dtype=np.float64)
+    if x.ndim != 2:
+        raise ValueError(f"positions must have shape (n, dim), got {x.shape}")
+    dim = x.shape[1]
+    v = np.asarray(volumes, dtype=np.float64)
+    xji = x - x[i]
+    r = np.sqrt(np.einsum("ja,ja->j", xji, xji))
+    near = (r > 0.0) & (r < kernel.support * h)
+    d = np.asarray(kernel.dwdr(r[near], h, dim), dtype=np.float64)
+    grad = (d / r[near])[:, None] * (-xji[near])  # ∇_i W_ij, x_i − x_j = −x_ji
+    return np.einsum("j,ja,jb->ab", v[near], grad, xji[near])
+
+
+def kgc_matrix(positions, volumes, i: int, kernel, h: float) -> np.ndarray:
+    """The KGC matrix L_i = (Σ_j V_j ∇_i W_ij ⊗ (x_j − x_i))⁻¹ of Bonet & Lok (1999) eq. 45,
+    for particle ``i``, in any dimension (numpy reference of the compiled 2-D pass).
+
+    ``positions`` (n, d) [m], ``volumes`` (n,) [m^d], ``h`` [m]; L is dimensionless. With it,
+    Σ_j V_j (f_j − f_i) L_i ∇_i W_ij = ∇f exactly for every linear f. Raises
+    ``numpy.linalg.LinAlgError`` where M is singular (e.g. an isolated particle); no fallback
+    is applied here (see :class:`KGC` for the one the passes use).
+    """
+    return np.linalg.inv(gradient_moment(positions, volumes, i, kernel, h))
+
+
+def _fallback_count(sim) -> float:
+    pa = sim.particles
+    return float(np.count_nonzero(pa.kgc_fallback[pa.tag == FLUID]))
+
+
+class KGC(Corrector):
+    """Kernel gradient correction (renormalisation), Bonet & Lok (1999) Comput. Methods Appl.
+    Mech. Engrg. 180:97, eqs. 42 and 45, as used in WCSPH by Shao, Li, Liu & Liu (2012)
+    Comput. Struct. 100–101:18 (``reference/physics.md`` §1(d)):
+
+        ∇̃_i W_ij = L_i ∇_i W_ij,  L_i = (Σ_j V_j ∇_i W_ij ⊗ (x_j − x_i))⁻¹,  V_j = m_j/ρ_j
+
+    so that Σ_j V_j (f_j − f_i) ∇̃_i W_ij reproduces ∇f exactly for linear f (first-order
+    consistency). L_i is computed once per rate evaluation by its own ``pre_rates`` pass, for
+    fluid particles i, and stored per particle in ``kgc_L`` = (L_xx, L_xy, L_yx, L_yy); the 2×2
+    inverse is in closed form (``kgc_L`` and ``kgc_fallback`` are written for fluid particles
+    only; wall particles keep 0). The rates pass multiplies the raw gradient by L_i in the
+    continuity sum, the momentum sum, or both (``apply_to``). Since L_i ≠ L_j, the corrected
+    momentum sum no longer conserves linear momentum pairwise.
+
+    **Neighbours.** The consistency holds only if M_i is summed over the same neighbours as the
+    SPH sums it corrects. The pass sums over every particle j in the cell list (FLUID, DUMMY,
+    INLET, any other wall tag; LOST and INACTIVE particles are in no cell) *except* the tags in
+    ``excluded_tags`` = (REPULSIVE,): every boundary model that makes REPULSIVE particles
+    (``repulsive``, ``coupled_dynamic``) keeps them out of the continuity and momentum sums
+    (their ``fluid_pair_pre`` snippet skips them with ``continue`` after adding the wall
+    force). Counting them in M would break the linear reproduction next to the wall: with
+    ``coupled_dynamic`` walls (face row at spacing dx/2) the corrected continuity sum of a
+    linear velocity field was then off by 10 % (median) to 43 % (max) within one support of
+    the wall, against 1e-15 with the row left out.
+
+    **Fallback.** Where M_i is ill-conditioned, L_i = I (the raw gradient) and
+    ``kgc_fallback`` = 1. The criterion is on the determinant relative to its value on the
+    unperturbed lattice of spacing dx (where M = m·I, so the reference is m^d; m depends on
+    the kernel and h/dx, e.g. m = 0.974 for Wendland C2 at h = 1.3·dx, and is computed by the
+    pass from the compiled kernel itself):
+
+        fall back  ⇔  not ( det M_i > min_det · m^d )
+
+    (this also catches det ≤ 0, a singular M of an isolated particle or a line of particles,
+    and NaN). Reasons for this criterion rather than PySPH's per-pair test
+    |‖L∇W‖₁ − ‖∇W‖₁| / (‖∇W‖₁ + 1e-4 h) < tol (``pysph/sph/wc/kernel_correction.py``):
+    it is decided once per particle in the pre-pass, so each particle's gradient is either
+    fully first-order consistent or fully raw (a per-pair mix is neither) and the flag and its
+    count are meaningful, and it costs no extra work per pair in the rates pass; relative to
+    the lattice value it means the same for every kernel and h/dx. M is symmetric positive
+    semi-definite for radial kernels, so det M = λ₁λ₂ is small exactly where the support is
+    truncated (each eigenvalue drops roughly with the fraction of the support filled in its
+    direction) or degenerate. Measured relative determinants (Wendland C2; h = 1.3·dx /
+    2·dx): interior 1; outermost row of a flat free surface 0.39 / 0.34, the row beneath it
+    0.92 / 0.65; convex free-surface corner 0.14 / 0.10; isolated particle 0. The default
+    ``min_det`` = 0.5 (a support about half empty) therefore falls back on the outermost
+    free-surface layer, corners, splashes and isolated particles and keeps the correction
+    everywhere else, including next to the dummy wall layers, which fill the support. In a
+    dam break (dx = 0.02 m, h = 1.3·dx, 5000 fluid particles) 147 particles fall back at t = 0
+    (the top and right surfaces of the column), 244 at 0.6 s and 509 at 1 s.
+    """
+
+    kind: Literal["kgc"] = "kgc"
+    #: tags (names in :mod:`sphkit.particles`) left out of M_i: those no boundary model puts
+    #: in the SPH sums
+    excluded_tags: ClassVar[tuple[str, ...]] = ("REPULSIVE",)
+    apply_to: Literal["both", "continuity", "momentum"] = Field(
+        "both", description="which sums use the corrected gradient L_i ∇W: 'both', "
+        "'continuity' (dρ/dt only) or 'momentum' (dv/dt only); the other keeps the raw ∇W"
+    )
+    min_det: float = Field(
+        0.5, gt=0.0, le=1.0, description="fall back to the raw gradient (L = I) where "
+        "det M_i < min_det · (det M on the unperturbed lattice) [-]"
+    )
+
+    @property
+    def active(self) -> bool:
+        return True
+
+    def wcsph_terms(self, scales):
+        from sphkit.physics.wcsph import PassSpec, Term
+
+        if scales.dim != 2:
+            raise NotImplementedError(f"the compiled KGC pass supports dim = 2 only, got {scales.dim}")
+        pass_args = ("pos", "rho", "mass", "tag", "cell", "cell_start", "ncx", "kp", "kgc_p",
+                     "kgc_L", "kgc_fallback")
+        lg = "kl00 * gxij + kl01 * gyij", "kl10 * gxij + kl11 * gyij"  # L_i ∇W
+        corrected = {"continuity": f"gcx = {lg[0]}\ngcy = {lg[1]}\n",
+                     "momentum": f"gmx = {lg[0]}\ngmy = {lg[1]}\n"}
+        raw = {"continuity": "gcx = gxij\ngcy = gyij\n", "momentum": "gmx = gxij\ngmy = gyij\n"}
+        if self.apply_to == "both":
+            grad = corrected["continuity"] + "gmx = gcx\ngmy = gcy\n"
+        elif self.apply_to == "continuity":
+            grad = corrected["continuity"] + raw["momentum"]
+        else:
+            grad = raw["continuity"] + corrected["momentum"]
+        where = {"both": "continuity and momentum", "continuity": "continuity",
+                 "momentum": "momentum"}[self.apply_to]
+        return [Term(
+            name="kgc",
+            description=f"KGC L_i ∇W in {where}",
+            args=("kgc_L",),
+            params={"kgc_p": (float(scales.dx), float(self.min_det))},
+            arrays={"kgc_L": (4, np.float64), "kgc_fallback": (False, np.int8)},
+            code={
+                "fluid_i": "kl00 = kgc_L[0, i]\nkl01 = kgc_L[1, i]\nkl10 = kgc_L[2, i]\nkl11 = kgc_L[3, i]",
+                "fluid_grad": grad,
+            },
+            passes=(PassSpec(
+                name="kgc",
+                func="kgc_pass",
+                source=_kgc_pass_source(pass_args, self.excluded_tags),
+                args=pass_args,
+                when="pre_rates",
+                description=("fluid: KGC matrix L_i = (Σ_j V_j ∇W_ij ⊗ x_ji)⁻¹ (Bonet & Lok 1999); "
+                             f"L = I where det M < {self.min_det:g}·lattice value"),
+            ),),
+            diagnostics={"kgc_fallback_count": (
+                "1", "number of fluid particles where KGC fell back to the raw kernel gradient "
+                "(at the last rate evaluation)", _fallback_count)},
+            fields={"kgc_fallback": ("kgc_fallback", "1", "1 where KGC fell back to the raw gradient")},
+        )]
+
+
+def _kgc_pass_source(args: tuple[str, ...], excluded_tags: tuple[str, ...] = ()) -> str:
+    """Source of ``kgc_pass``: the lattice reference det (serial, once per call), then the
+    ``prange`` pass ``kgc_matrix_pass`` over fluid particles (built by ``neighbour_pass``)."""
+    from sphkit.physics.wcsph import JIT_FLAGS, neighbour_pass
+
+    inner_args = tuple("kgc_det_min" if a == "kgc_p" else a for a in args)
+    i_setup = "m00 = 0.0\nm01 = 0.0\nm11 = 0.0\n"
+    skip = "".join(f" and tag[j] != {t}" for t in excluded_tags)
+    pair = f"""
+        if r > 0.0{skip}:
+            # M += V_j ∇_i W_ij ⊗ (x_j − x_i), ∇_i W_ij = dW/dr (x_i − x_j)/r, x_j − x_i = −(rx, ry):
+            # M = −Σ V_j (dW/dr / r) x_ij ⊗ x_ij is symmetric, so M_yx = M_xy
+            fv = mass[j] * kp[3] * kernel_dwdq(r * kp[0]) / (rho[j] * r)
+            wx = fv * rx
+            m00 -= wx * rx
+            m01 -= wx * ry
+            m11 -= fv * ry * ry
+    """
+    i_final = """
+        det = m00 * m11 - m01 * m01
+        if det > kgc_det_min:
+            inv = 1.0 / det
+            kgc_L[0, i] = m11 * inv
+            kgc_L[1, i] = -m01 * inv
+            kgc_L[2, i] = -m01 * inv
+            kgc_L[3, i] = m00 * inv
+            kgc_fallback[i] = 0
+        else:
+            kgc_L[0, i] = 1.0
+            kgc_L[1, i] = 0.0
+            kgc_L[2, i] = 0.0
+            kgc_L[3, i] = 1.0
+            kgc_fallback[i] = 1
+    """
+    inner = neighbour_pass("kgc_matrix_pass", inner_args, i_setup, pair, i_final,
+                           i_filter="tag[i] == FLUID")
+    serial_flags = JIT_FLAGS.replace("parallel=True, ", "")
+    return f'''
+@njit({serial_flags})
+def kgc_lattice_moment(kp, dx):
+    # m = M_xx of a particle in the unperturbed square lattice of spacing dx (V_j = dx²),
+    # where M = m I: m = −Σ_j V_j (dW/dr / r) x_ji²
+    rad = kp[1]
+    nl = int(rad / dx) + 1
+    m = 0.0
+    for a in range(-nl, nl + 1):
+        for b in range(-nl, nl + 1):
+            rx = a * dx
+            ry = b * dx
+            r = sqrt(rx * rx + ry * ry)
+            if r > 0.0 and r < rad:
+                m -= dx * dx * kp[3] * kernel_dwdq(r * kp[0]) / r * rx * rx
+    return m
+
+{inner}
+
+@njit({serial_flags})
+def kgc_pass({", ".join(args)}):
+    # kgc_p = (dx [m], min_det [-]): fall back where det M_i <= min_det · m², m of the lattice
+    m = kgc_lattice_moment(kp, kgc_p[0])
+    kgc_matrix_pass({", ".join(inner_args[:-3])}, kgc_p[1] * m * m, kgc_L, kgc_fallback)
+'''
+
+
 @hookimpl
 def sphkit_add_components(registry):
     registry.add(NoCorrector)
+    registry.add(KGC)

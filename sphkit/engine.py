@@ -206,7 +206,7 @@ class Simulation:
              **{k: pa.in_id_order(v[0]) for k, v in self._term_fields.items()}},
             {"kinetic_energy": st.kinetic_energy, "total_mass": st.fluid_mass, "max_speed": st.vmax,
              "n_lost": st.n_lost, "dt": dt, "density_min": st.rho_min, "density_max": st.rho_max,
-             **{k: float(v[2](self)) for k, v in self._term_diagnostics.items()}},
+             **{k: v[2](self) for k, v in self._term_diagnostics.items()}},
         )
         self.pm.hook.sphkit_frame_written(run=self, frame_index=self.writer.n_frames - 1, time=self.t)
 

@@ -91,7 +91,7 @@ _KNOWN_FIELD_LAYOUT: dict[str, tuple[bool, np.dtype]] = {
     "lost": (False, np.dtype("i1")),
     "kgc_fallback": (False, np.dtype("i1")),
 }
-_INT_DIAGNOSTICS = frozenset({"n_lost"})
+_INT_DIAGNOSTICS = frozenset({"n_lost", "kgc_fallback_count"})
 _AXIS_LABELS = ("x", "y", "z")
 _COORDS = ("time", "particle", "spatial")
 # Attributes that CF requires to have the data type of their variable.

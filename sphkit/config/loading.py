@@ -53,8 +53,9 @@ def read_yaml(path: str | Path, _seen: tuple = ()) -> dict:
 def apply_overrides(data: dict, overrides: list[str]) -> dict:
     """Apply ``dotted.key=value`` overrides; values are parsed as YAML scalars/flow values.
 
-    Changing a section's ``kind`` drops that section's other keys (they belonged to the old
-    kind); set new parameters after it: ``--set boundary.kind=dummy --set boundary.layers=4``.
+    Changing a section's ``kind`` drops the section's keys that the new kind does not accept
+    (``--set viscosity.kind=none`` drops ``alpha``; ``--set integrator.kind=symplectic`` keeps
+    ``t_end``); set new parameters after it.
     """
     data = copy.deepcopy(data)
     for item in overrides:
@@ -75,9 +76,19 @@ def apply_overrides(data: dict, overrides: list[str]) -> dict:
                 raise ConfigError(f"--set {key}: {part!r} is not a mapping")
             node = nxt
         if parts[-1] == "kind" and node.get("kind") not in (None, value):
-            node.clear()  # the old kind's parameters do not apply to the new kind
+            _keep_fields_of(node, parts[0] if len(parts) == 2 else None, value)
         node[parts[-1]] = value
     return data
+
+
+def _keep_fields_of(section: dict, slot: str | None, kind) -> None:
+    """Drop the keys of ``section`` that the component ``slot:kind`` does not accept."""
+    from sphkit.registry import default_registry
+
+    cls = default_registry().kinds(slot).get(kind) if slot else None
+    allowed = set(cls.model_fields) if cls is not None else set()
+    for key in [k for k in section if k not in allowed]:
+        del section[key]
 
 
 def _yaml_path(loc: tuple, data: Any) -> tuple[str, Any, Any]:

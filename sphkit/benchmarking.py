@@ -25,7 +25,7 @@ def stage_breakdown(sim, repeats: int = 20) -> dict:
     out = {}
     out["neighbours"] = _median_time(sim.neighbours, repeats)
     pa = sim.particles
-    out["pressure_pass"] = _median_time(lambda: sim.passes.pressure_pass(pa.rho, pa.p, sim.params["ep"]), repeats)
+    out["pressure_pass"] = _median_time(sim.update_pressure, repeats)
     for func, names in sim._pre:
         out[func.__name__] = _median_time(lambda f=func, a=names: sim._call(f, a), repeats)
     out["rates_pass"] = _median_time(lambda: sim._call(*sim._rates), repeats)

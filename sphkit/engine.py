@@ -138,11 +138,16 @@ class Simulation:
         """Rebuild the cell list (and reorder the particles by cell)."""
         self.lost_total += self.cells.build(self.particles)
 
+    def update_pressure(self) -> None:
+        """p = EOS(ρ) and p/ρ² for every particle (after every reordering and before output)."""
+        pa = self.particles
+        self.passes.pressure_pass(pa.rho, pa.p, pa.pr2, self.params["ep"])
+
     def evaluate(self) -> None:
         """Neighbour build, then every compiled pass of an evaluation: fills ``drho`` and ``acc``."""
         self.neighbours()
         pa = self.particles
-        self.passes.pressure_pass(pa.rho, pa.p, self.params["ep"])
+        self.update_pressure()
         for func, names in self._pre:
             self._call(func, names)
         self._call(*self._rates)
@@ -155,8 +160,7 @@ class Simulation:
         due = [(f, a) for f, a, every in self._periodic if self.step_count % every == 0]
         if due:
             self.neighbours()
-            pa = self.particles
-            self.passes.pressure_pass(pa.rho, pa.p, self.params["ep"])
+            self.update_pressure()
             for func, names in due:
                 self._call(func, names)
 
@@ -196,7 +200,7 @@ class Simulation:
 
     def write_frame(self, dt: float) -> None:
         pa = self.particles
-        self.passes.pressure_pass(pa.rho, pa.p, self.params["ep"])  # p of the current ρ
+        self.update_pressure()  # p of the current ρ
         st = self.stats()
         lost = (pa.in_id_order("tag") == LOST).astype(np.int8)
         self.writer.write_frame(

@@ -34,11 +34,16 @@ class ParticleArrays:
         self.n = n
         self._fields: dict[str, np.ndarray] = {}
         self._scratch: dict[tuple, np.ndarray] = {}
+        self._transient: set[str] = set()
 
-    def add(self, name: str, array: np.ndarray) -> np.ndarray:
+    def add(self, name: str, array: np.ndarray, transient: bool = False) -> np.ndarray:
+        """Add a per-particle array. A ``transient`` array is recomputed after every
+        reordering before it is read (e.g. pressure), so :meth:`permute` skips it."""
         if array.shape[-1] != self.n:
             raise ValueError(f"array {name!r} has {array.shape[-1]} particles, expected {self.n}")
         self._fields[name] = np.ascontiguousarray(array)
+        if transient:
+            self._transient.add(name)
         return self._fields[name]
 
     def zeros(self, name: str, vector: bool | int = False, dtype=np.float64) -> np.ndarray:
@@ -66,6 +71,8 @@ class ParticleArrays:
     def permute(self, perm: np.ndarray) -> None:
         """Reorder every array so that new index k holds old particle ``perm[k]``."""
         for name, arr in self._fields.items():
+            if name in self._transient:
+                continue
             key = (arr.shape, arr.dtype.str)
             out = self._scratch.pop(key, None)
             if out is None:

@@ -141,7 +141,9 @@ def initial_particles(plan: Plan):
     g = math.hypot(*s.gravity)
     p = s.rho0 * g * np.concatenate([geo.fluid_depth, geo.wall_depth])
     pa.add("rho", eos.density(p, s.c0).astype(np.float64))
-    pa.add("p", p.astype(np.float64))
+    pa.add("p", p.astype(np.float64), transient=True)
+    pa.zeros("pr2")  # p/ρ², filled by the pressure pass
+    pa._transient.add("pr2")
     pa.add("mass", np.full(n, s.mass))
     pa.add("tag", np.concatenate([np.full(nf, FLUID, np.int8), geo.wall_tags.astype(np.int8)]))
     pa.add("pid", np.arange(n, dtype=np.int64))

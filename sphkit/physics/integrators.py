@@ -20,30 +20,30 @@ JIT = dict(cache=True, error_model="numpy", fastmath=False)
 
 
 @njit(parallel=True, **JIT)
-def save_state(pos, vel, rho, pos0, vel0, rho0):
-    n = rho.shape[0]
-    for i in prange(n):
-        pos0[0, i] = pos[0, i]
-        pos0[1, i] = pos[1, i]
-        vel0[0, i] = vel[0, i]
-        vel0[1, i] = vel[1, i]
-        rho0[i] = rho[i]
-
-
-@njit(parallel=True, **JIT)
-def half_step(pos, vel, rho, pos0, vel0, rho0, acc, drho, tag, dt_half, rho_floor):
-    """x = x0 + ½Δt v0, v = v0 + ½Δt a, ρ = ρ0 + ½Δt Dρ (the predictor of both schemes)."""
+def predict(pos, vel, rho, pos0, vel0, rho0, acc, drho, tag, dt_half, rho_floor):
+    """Save the state at the start of the step (x0, v0, ρ0), then x = x0 + ½Δt v0,
+    v = v0 + ½Δt a, ρ = ρ0 + ½Δt Dρ: the predictor of both schemes, in one loop."""
     n = rho.shape[0]
     for i in prange(n):
         t = tag[i]
+        x0 = pos[0, i]
+        y0 = pos[1, i]
+        u0 = vel[0, i]
+        w0 = vel[1, i]
+        r0 = rho[i]
+        pos0[0, i] = x0
+        pos0[1, i] = y0
+        vel0[0, i] = u0
+        vel0[1, i] = w0
+        rho0[i] = r0
         if t == FLUID:
-            pos[0, i] = pos0[0, i] + dt_half * vel0[0, i]
-            pos[1, i] = pos0[1, i] + dt_half * vel0[1, i]
-            vel[0, i] = vel0[0, i] + dt_half * acc[0, i]
-            vel[1, i] = vel0[1, i] + dt_half * acc[1, i]
-            rho[i] = rho0[i] + dt_half * drho[i]
+            pos[0, i] = x0 + dt_half * u0
+            pos[1, i] = y0 + dt_half * w0
+            vel[0, i] = u0 + dt_half * acc[0, i]
+            vel[1, i] = w0 + dt_half * acc[1, i]
+            rho[i] = r0 + dt_half * drho[i]
         elif t == DUMMY:
-            rho[i] = max(rho0[i] + dt_half * drho[i], rho_floor)
+            rho[i] = max(r0 + dt_half * drho[i], rho_floor)
 
 
 @njit(parallel=True, **JIT)
@@ -129,8 +129,7 @@ class PredictorCorrector(Integrator):
 
     def step(self, sim, dt):
         s = sim.particles
-        save_state(s.pos, s.vel, s.rho, s.pos0, s.vel0, s.rho00)
-        half_step(s.pos, s.vel, s.rho, s.pos0, s.vel0, s.rho00, s.acc, s.drho, s.tag, 0.5 * dt, sim.rho_floor)
+        predict(s.pos, s.vel, s.rho, s.pos0, s.vel0, s.rho00, s.acc, s.drho, s.tag, 0.5 * dt, sim.rho_floor)
         sim.evaluate()
         s = sim.particles  # evaluate() reorders: re-read the arrays
         midpoint_correct(s.pos, s.vel, s.rho, s.pos0, s.vel0, s.rho00, s.acc, s.drho, s.tag, dt, sim.rho_floor)
@@ -146,8 +145,7 @@ class Symplectic(Integrator):
     def step(self, sim, dt):
         sim.evaluate()
         s = sim.particles
-        save_state(s.pos, s.vel, s.rho, s.pos0, s.vel0, s.rho00)
-        half_step(s.pos, s.vel, s.rho, s.pos0, s.vel0, s.rho00, s.acc, s.drho, s.tag, 0.5 * dt, sim.rho_floor)
+        predict(s.pos, s.vel, s.rho, s.pos0, s.vel0, s.rho00, s.acc, s.drho, s.tag, 0.5 * dt, sim.rho_floor)
         sim.evaluate()
         s = sim.particles
         symplectic_correct(s.pos, s.vel, s.rho, s.pos0, s.vel0, s.rho00, s.acc, s.drho, s.tag, dt, sim.rho_floor)

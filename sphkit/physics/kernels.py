@@ -37,6 +37,11 @@ class Kernel(Component):
         """``(w, dwdq)``: jitted functions of q = r/h for dimension ``dim``."""
         raise NotImplementedError
 
+    def gradient_factor(self, dim: int):
+        """Optional jitted F(q) = (dw/dq)/q, finite at q = 0, so that the passes get
+        (dW/dr)/r = σ_d/h^(d+2)·F(q) without a division by r; None = use (dw/dq)/q."""
+        return None
+
     def shape_names(self, dim: int) -> tuple[str, str]:
         """Names, in this component's module, of the functions returned by ``shape_functions``."""
         w, dwdq = self.shape_functions(dim)
@@ -178,6 +183,13 @@ def wendland_c2_1d_dwdq(q):
     return -3.0 * q * t * t
 
 
+@njit(**JIT)
+def wendland_c2_fq(q):
+    # (dw/dq)/q = -5 (1 - q/2)^3, zero beyond the support
+    t = max(1.0 - 0.5 * q, 0.0)
+    return -5.0 * t * t * t
+
+
 class WendlandC2(Kernel):
     """Wendland C2, Wendland (1995) Adv. Comput. Math. 4:389; σ = 5/8 (1-D form),
     7/(4π), 21/(16π)."""
@@ -192,6 +204,9 @@ class WendlandC2(Kernel):
         if dim == 1:
             return wendland_c2_1d_w, wendland_c2_1d_dwdq
         return wendland_c2_w, wendland_c2_dwdq
+
+    def gradient_factor(self, dim):
+        return None if dim == 1 else wendland_c2_fq
 
 
 # --- Wendland C4, support 2h ------------------------------------------------------------
@@ -235,6 +250,14 @@ def wendland_c4_1d_dwdq(q):
     return -3.5 * q * (1.0 + 2.0 * q) * t2 * t2
 
 
+@njit(**JIT)
+def wendland_c4_fq(q):
+    # (dw/dq)/q = -(14/3) (1 + 2.5 q) (1 - q/2)^5, zero beyond the support
+    t = max(1.0 - 0.5 * q, 0.0)
+    t2 = t * t
+    return -(14.0 / 3.0) * (1.0 + 2.5 * q) * t2 * t2 * t
+
+
 class WendlandC4(Kernel):
     """Wendland C4, Wendland (1995); σ = 3/4 (1-D form), 9/(4π), 495/(256π)."""
 
@@ -248,6 +271,9 @@ class WendlandC4(Kernel):
         if dim == 1:
             return wendland_c4_1d_w, wendland_c4_1d_dwdq
         return wendland_c4_w, wendland_c4_dwdq
+
+    def gradient_factor(self, dim):
+        return None if dim == 1 else wendland_c4_fq
 
 
 @hookimpl

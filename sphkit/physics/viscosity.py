@@ -42,9 +42,8 @@ class NoViscosity(Viscosity):
 def artificial_pi(vdotr, r2, rhobar, vp):
     # Monaghan (1992) ARA&A 30:543 eq. 4.2: Π = (−α c μ + β μ²)/ρ̄ for v·x < 0,
     # μ = h v·x/(r² + 0.01h²); vp = (α c0, β, h, 0.01 h²)
-    if vdotr >= 0.0:
-        return 0.0
-    mu = vp[2] * vdotr / (r2 + vp[3])
+    # min() instead of a branch: μ = 0 for separating pairs, and the loop stays vectorisable
+    mu = vp[2] * min(vdotr, 0.0) / (r2 + vp[3])
     return (-vp[0] * mu + vp[1] * mu * mu) / rhobar
 
 

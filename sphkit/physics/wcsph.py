@@ -36,8 +36,8 @@ from dataclasses import dataclass, field
 JIT_FLAGS = "parallel=True, cache=True, error_model='numpy', fastmath={'reassoc', 'contract'}"
 
 #: arguments of the rates pass every scene has; terms append theirs
-BASE_ARGS = ("pos", "vel", "rho", "p", "mass", "tag", "cell", "cell_start", "ncx", "kp", "ep",
-             "gx", "gy", "drho", "acc")
+BASE_ARGS = ("pos", "vel", "rho", "p", "pr2", "mass", "tag", "cell", "cell_start", "ncx", "kp",
+             "ep", "gx", "gy", "drho", "acc")
 
 
 @dataclass(frozen=True)
@@ -142,12 +142,18 @@ def generate(components: dict, dim: int, terms: list[Term]) -> PassSource:
     kernel, eos = components["kernel"], components["eos"]
     w_name, dwdq_name = kernel.shape_names(dim)
     kmod, emod = type(kernel).__module__, type(eos).__module__
+    fq = kernel.gradient_factor(dim)
+    # (dW/dr)/r: without a division by r where the kernel provides F(q) = (dw/dq)/q
+    grad_factor = "dw_norm * inv_h * kernel_fq(r * inv_h)" if fq is not None else \
+        "dw_norm * kernel_dwdq(r * inv_h) / r"
     imports = [
         import_line(kmod, w_name, "kernel_w"),
         import_line(kmod, dwdq_name, "kernel_dwdq"),
         import_line(emod, eos.pressure_name, "eos_pressure"),
         import_line(emod, eos.density_name, "eos_density"),
     ]
+    if fq is not None:
+        imports.append(import_line(kmod, fq.__name__, "kernel_fq"))
     deps = {kmod, emod, "sphkit.particles", __name__}
     args = list(BASE_ARGS)
     code: dict[str, list[str]] = {}
@@ -203,10 +209,12 @@ from sphkit.particles import FLUID, DUMMY, REPULSIVE, INLET, INACTIVE, LOST
 
 
 @njit({JIT_FLAGS})
-def pressure_pass(rho, p, ep):
+def pressure_pass(rho, p, pr2, ep):
     n = rho.shape[0]
     for i in prange(n):
-        p[i] = eos_pressure(rho[i], ep)
+        pi = eos_pressure(rho[i], ep)
+        p[i] = pi
+        pr2[i] = pi / (rho[i] * rho[i])
 
 
 @njit({JIT_FLAGS})
@@ -229,7 +237,7 @@ def rates_pass({", ".join(args)}):
         vxi = vel[0, i]
         vyi = vel[1, i]
         rhoi = rho[i]
-        pi_r2 = p[i] / (rhoi * rhoi)
+        pi_r2 = pr2[i]
         cy = c // ncx
         cx = c - cy * ncx
         d = 0.0
@@ -244,7 +252,7 @@ def rates_pass({", ".join(args)}):
                     r2 = rx * rx + ry * ry
                     if r2 < rs2 and r2 > 0.0:
                         r = sqrt(r2)
-{at("fluid_pair_pre", 24)}                        f = dw_norm * kernel_dwdq(r * inv_h) / r
+{at("fluid_pair_pre", 24)}                        f = {grad_factor}
                         gxij = f * rx
                         gyij = f * ry
 {grad}                        vx = vxi - vel[0, j]
@@ -252,7 +260,7 @@ def rates_pass({", ".join(args)}):
                         mj = mass[j]
                         rhoj = rho[j]
                         d += mj * (vx * gcx + vy * gcy)
-{at("fluid_continuity", 24)}{visc_velocity}                        pij = pi_r2 + p[j] / (rhoj * rhoj)
+{at("fluid_continuity", 24)}{visc_velocity}                        pij = pi_r2 + pr2[j]
 {at("fluid_momentum", 24)}                        ax -= mj * pij * gmx
                         ay -= mj * pij * gmy
 {at("fluid_final", 12)}            acc[0, i] = ax + gx

@@ -1,7 +1,24 @@
 """Solid boundary models (slot ``boundary``).
 
 A boundary model decides how the wall surfaces of a case are turned into particles (which
-layers, at which offsets, with which tags) and which wall terms the passes compile.
+layers, at which offsets, with which tags) and which wall terms the passes compile. Only the
+selected model's code is generated: a model contributes :class:`~sphkit.physics.wcsph.Term`
+objects (rates-pass snippets, extra ``pre_rates`` passes) for what its options select.
+
+Models (``reference/physics.md`` §1(a)–(c)):
+
+``dummy``            layers of fixed dummy particles (tag DUMMY) at (k + ½)dx behind the face,
+                     the fluid lattice continued. Wall pressure by the continuity equation (DBC,
+                     Crespo et al. 2007) or by the extrapolation of Adami, Hu & Adams (2012);
+                     optional no-slip ghost velocity (Adami et al. 2012) in the viscous term.
+``repulsive``        one row of REPULSIVE particles on the face exerting the Lennard-Jones-like
+                     force of Monaghan (1994) on fluid; no SPH interaction.
+``coupled_dynamic``  the coupled dynamic solid boundary treatment (CDSBT) of Liu, Shao & Chang
+                     (2012) and Shao et al. (2012): a REPULSIVE row on the face exerting a soft,
+                     kernel-shaped force, plus dummy layers behind it that enter the fluid sums.
+
+Units: SI throughout (m, s, kg m-3, Pa); force functions return the coefficient F [s-2] of the
+acceleration a_i = F(r) x_ij [m s-2] of fluid particle i due to wall particle j.
 """
 
 from __future__ import annotations
@@ -9,21 +26,150 @@ from __future__ import annotations
 import math
 from typing import Annotated, ClassVar, Literal
 
+import numpy as np
+from numba import njit
 from pydantic import Field
 
 from sphkit.config.base import Component
-from sphkit.geometry.lattice import dummy_layers
-from sphkit.particles import DUMMY
+from sphkit.geometry.lattice import WallLayer, dummy_layers
+from sphkit.particles import DUMMY, REPULSIVE
 from sphkit.plugins import hookimpl
 
+JIT = dict(cache=True, error_model="numpy", fastmath=False, inline="always")
 
+#: the wall-field pre-pass (Adami pressure, ghost velocity, Shepard-interpolated fields)
+WALL_PASS = "wall_fields_pass"
+
+
+# ----------------------------------------------------------------------------- forces
+@njit(**JIT)
+def lj_force(r, lp):
+    """Monaghan (1994) JCP 110:399 (as in Liu & Liu 2003, "Smoothed Particle Hydrodynamics", and
+    their ``ext_force.f``; ``reference/physics.md`` §1(b)):
+
+        f_ij = D [(r0/r)^p1 − (r0/r)^p2] x_ij / r²  for r < r0, 0 otherwise, p1 = 12, p2 = 4.
+
+    ``lp = (D [m² s-2], r0 [m])``. Returns F(r) [s-2] with a_i = F x_ij; F(r0) = 0, so the
+    force is continuous at the cut-off, and F > 0 (repulsive) for r < r0. The integer powers
+    are written as products.
+    """
+    r0 = lp[1]
+    if r >= r0 or r <= 0.0:
+        return 0.0
+    s = r0 / r
+    s2 = s * s
+    s4 = s2 * s2
+    s12 = s4 * s4 * s4
+    return lp[0] * (s12 - s4) / (r * r)
+
+
+@njit(**JIT)
+def cdsbt_force(r, cp):
+    """Soft repulsive force of the coupled dynamic solid boundary treatment (Liu, Shao & Chang
+    2012, Sci. China Tech. Sci. 55:244; as restated by Chalk et al. 2020, ``reference/physics.md``
+    §1(a)):
+
+        F_ij = 0.01 c0² χ(r) f(η) x_ij / r²,  η = r / (0.75 h),
+        χ = 1 − r/Δd (r < Δd), 0 otherwise;
+        f = 2/3 (η ≤ 2/3), 2η − 1.5η² (2/3 < η ≤ 1), 0.5 (2 − η)² (1 < η < 2), 0 (η ≥ 2).
+
+    ``cp = (0.01 c0² [m² s-2], Δd [m], 1/(0.75 h) [1/m])``. Returns F(r) [s-2] with
+    a_i = F x_ij. f is continuous (f(2/3) = 2/3, f(1) = ½, f(2) = 0) and χ(Δd) = 0, so F is
+    continuous in r and vanishes beyond min(Δd, 1.5 h).
+    """
+    dd = cp[1]
+    if r >= dd or r <= 0.0:
+        return 0.0
+    chi = 1.0 - r / dd
+    eta = r * cp[2]
+    if eta <= 2.0 / 3.0:
+        f = 2.0 / 3.0
+    elif eta <= 1.0:
+        f = 2.0 * eta - 1.5 * eta * eta
+    elif eta < 2.0:
+        t = 2.0 - eta
+        f = 0.5 * t * t
+    else:
+        f = 0.0
+    return cp[0] * chi * f / (r * r)
+
+
+# ----------------------------------------------------------------------------- generated code
+def _repulsive_pair(func: str, params: str) -> str:
+    """``fluid_pair_pre`` snippet: a REPULSIVE neighbour adds its force and takes no part in
+    the SPH sums (``continue``)."""
+    return f"""
+if tag[j] == REPULSIVE:
+    fr = {func}(r, {params})
+    ax += fr * rx
+    ay += fr * ry
+    continue
+"""
+
+
+def _wall_pass(i_filter: str, pressure: str, gravity: bool, ghost_velocity: bool, clamp: bool):
+    """A ``pre_rates`` pass over wall particles (``i_filter``) summing their fluid neighbours.
+
+    ``pressure``: "" (leave p, ρ alone), "shepard" (p_w = Σ p_f W / Σ W) or, with ``gravity``,
+    Adami's extrapolation p_w = [Σ p_f W + g·Σ ρ_f x_wf W] / Σ W; then ρ_w = EOS⁻¹(p_w).
+    ``ghost_velocity``: wall_vel = 2 v_wall − Σ v_f W / Σ W (Adami et al. 2012).
+    A wall particle without fluid neighbours gets p = 0, ρ = ρ0, wall_vel = v_wall. Returns
+    (source, args). The kernel normalisation cancels in every ratio, so only w(q) is used.
+    """
+    from sphkit.physics.wcsph import neighbour_pass
+
+    args = ["pos", "vel", "rho", "p", "tag", "cell", "cell_start", "ncx", "kp", "ep"]
+    setup = ["sw = 0.0"]
+    pair = ["w = kernel_w(r * kp[0])", "sw += w"]
+    ok, none = [], []
+    if pressure:
+        setup.append("sp = 0.0")
+        pair.append("sp += p[j] * w")
+        expr = "sp"
+        if gravity:
+            args += ["gx", "gy"]
+            setup += ["sgx = 0.0", "sgy = 0.0"]
+            # x_wf = x_w − x_f = (rx, ry) since i is the wall particle
+            pair += ["sgx += rho[j] * rx * w", "sgy += rho[j] * ry * w"]
+            expr = "sp + gx * sgx + gy * sgy"
+        floor = "0.0" if clamp else "eos_pressure(0.5 * ep[0], ep)"
+        ok += [f"pw = max(({expr}) / sw, {floor})", "p[i] = pw", "rho[i] = eos_density(pw, ep)"]
+        none += ["p[i] = 0.0", "rho[i] = ep[0]"]
+    if ghost_velocity:
+        args.append("wall_vel")
+        setup += ["svx = 0.0", "svy = 0.0"]
+        pair += ["svx += vel[0, j] * w", "svy += vel[1, j] * w"]
+        ok += ["wall_vel[0, i] = 2.0 * vel[0, i] - svx / sw",
+               "wall_vel[1, i] = 2.0 * vel[1, i] - svy / sw"]
+        none += ["wall_vel[0, i] = vel[0, i]", "wall_vel[1, i] = vel[1, i]"]
+    pair_src = "if tag[j] == FLUID:\n" + "".join(f"    {s}\n" for s in pair)
+    final = ("if sw > 0.0:\n" + "".join(f"    {s}\n" for s in ok)
+             + "else:\n" + "".join(f"    {s}\n" for s in none))
+    args = tuple(args)
+    return neighbour_pass(WALL_PASS, args, "\n".join(setup), pair_src, final, i_filter=i_filter), args
+
+
+def _no_slip_code() -> str:
+    """``fluid_visc_velocity`` snippet: a wall neighbour's velocity in the viscous term is its
+    ghost velocity ``wall_vel`` (Adami et al. 2012)."""
+    return """
+if tag[j] == FLUID:
+    vvx = vx
+    vvy = vy
+else:
+    vvx = vxi - wall_vel[0, j]
+    vvy = vyi - wall_vel[1, j]
+"""
+
+
+# ----------------------------------------------------------------------------- models
 class Boundary(Component):
     """Base of every boundary model."""
 
     slot: ClassVar[str] = "boundary"
 
     def n_layers(self, support_radius: float, dx: float) -> int:
-        """Number of wall-particle layers behind each wall face."""
+        """Number of wall-particle rows per wall (the face row included, if any)."""
         raise NotImplementedError
 
     def wall_layers(self, support_radius: float, dx: float) -> list:
@@ -31,13 +177,43 @@ class Boundary(Component):
         raise NotImplementedError
 
 
-class Dummy(Boundary):
-    """Dynamic boundary particles (DBC), Crespo, Gómez-Gesteira & Dalrymple (2007) CMC 5:173.
+def _auto_layers(layers, support_radius: float, dx: float) -> int:
+    # lattice rows at (k + ½)dx, k = 0 … n−1, reach (n − ½)dx behind the face: n = ⌈support/dx⌉
+    # rows give a fluid particle at the face (y → 0) its full support
+    if layers == "auto":
+        return int(math.ceil(support_radius / dx - 1e-9))
+    return int(layers)
 
-    Fixed wall particles whose density evolves by the fluid's continuity equation and whose
-    pressure follows the same equation of state; they enter the fluid's continuity and momentum
-    sums like fluid particles. ``clamp`` keeps ρ_wall ≥ ρ0 so that walls never attract fluid
-    (DualSPHysics ``ComputeSymplecticCorr``).
+
+class Dummy(Boundary):
+    """Fixed dummy wall particles (tag DUMMY) filling the kernel support behind each face.
+
+    Layout: ``layers`` lattice rows at (k + ½)dx behind the face, the fluid lattice (whose
+    first row sits dx/2 inside the face) continued, corners included.
+
+    ``pressure``:
+
+    * ``continuity`` (default): dynamic boundary particles (DBC), Crespo, Gómez-Gesteira &
+      Dalrymple (2007) CMC 5:173: the wall density evolves by the continuity equation (fluid
+      neighbours only) and the pressure follows the same equation of state.
+    * ``adami``: Adami, Hu & Adams (2012) JCP 231:7057, in a ``pre_rates`` pass after
+      the pressure pass: p_w = [Σ_f p_f W_wf + (g − a_w)·Σ_f ρ_f x_wf W_wf] / Σ_f W_wf with
+      a_w = 0 (fixed walls), x_wf = x_w − x_f, and ρ_w = EOS⁻¹(p_w) from the same equation of state. A wall
+      particle without fluid neighbours gets p = 0, ρ = ρ0. The walls are then not evolved by
+      continuity.
+
+    Wall particles enter the fluid's continuity and momentum sums like fluid particles.
+    ``clamp`` keeps walls from attracting fluid: with ``continuity`` ρ_wall ≥ ρ0 after each
+    update (DualSPHysics ``ComputeSymplecticCorr``); with ``adami`` p_w ≥ 0 (without clamp,
+    p_w ≥ p(ρ0/2) so that the inverse EOS stays defined).
+
+    ``velocity`` (the wall velocity seen by the viscous term only):
+
+    * ``free_slip`` (default): the wall particles' own velocity (0 for fixed walls), the DBC
+      treatment; no ghost velocity. Note that this is not Adami's strict free slip (which drops
+      the wall–fluid viscous interaction): artificial viscosity still damps approaching pairs.
+    * ``no_slip``: Adami et al. (2012), v_w = 2 v_wall − Σ_f v_f W_wf / Σ_f W_wf,
+      computed in the same pre-pass into the per-particle array ``wall_vel``.
     """
 
     kind: Literal["dummy"] = "dummy"
@@ -45,27 +221,231 @@ class Dummy(Boundary):
         "auto", description="layers of wall particles behind each face [-]; 'auto' fills the "
         "kernel support: ceil(support radius / dx)"
     )
-    clamp: bool = Field(True, description="clamp wall density at ρ0 from below [-]")
-    pressure: Literal["continuity"] = Field(
+    clamp: bool = Field(True, description="continuity: clamp wall density at ρ0 from below; "
+                        "adami: clamp wall pressure at 0 from below [-]")
+    pressure: Literal["continuity", "adami"] = Field(
         "continuity", description="how wall pressure is obtained: 'continuity' = EOS of the "
-        "wall density evolved by the continuity equation"
+        "wall density evolved by the continuity equation (DBC, Crespo et al. 2007); 'adami' = "
+        "extrapolated from the fluid with the hydrostatic correction (Adami et al. 2012)"
+    )
+    velocity: Literal["free_slip", "no_slip"] = Field(
+        "free_slip", description="wall velocity in the viscous term: 'free_slip' = the wall's "
+        "own velocity; 'no_slip' = Adami et al. (2012) ghost velocity 2 v_wall − ṽ_fluid"
     )
 
     def wcsph_terms(self, scales):
-        from sphkit.physics.wcsph import Term
+        from sphkit.physics.wcsph import PassSpec, Term
 
-        return [Term(name="dummy_walls", continuity_tags=("DUMMY",))]
+        adami = self.pressure == "adami"
+        no_slip = self.velocity == "no_slip"
+        terms = []
+        if adami or no_slip:
+            src, args = _wall_pass("tag[i] == DUMMY", "adami" if adami else "", gravity=adami,
+                                   ghost_velocity=no_slip, clamp=self.clamp)
+            what = []
+            if adami:
+                what.append("p_w = [Σ_f p_f W + g·Σ_f ρ_f x_wf W]/Σ_f W, ρ_w = EOS⁻¹(p_w) "
+                            f"(Adami et al. 2012{', p_w ≥ 0' if self.clamp else ''})")
+            if no_slip:
+                what.append("ghost velocity v_w = 2 v_wall − Σ_f v_f W/Σ_f W (Adami et al. 2012)")
+            terms.append(Term(
+                name="adami_walls" if adami else "no_slip_walls",
+                description="no-slip wall velocity in the viscous term" if no_slip else "",
+                args=("wall_vel",) if no_slip else (),
+                arrays={"wall_vel": (True, np.float64)} if no_slip else {},
+                code={"fluid_visc_velocity": _no_slip_code()} if no_slip else {},
+                passes=(PassSpec("wall fields", WALL_PASS, src, args, "pre_rates",
+                                 "dummy walls: " + "; ".join(what)),),
+            ))
+        if not adami:
+            terms.append(Term(name="dummy_walls", continuity_tags=("DUMMY",)))
+        return terms
 
     def n_layers(self, support_radius, dx):
-        if self.layers == "auto":
-            return int(math.ceil(support_radius / dx - 1e-9))
-        return int(self.layers)
+        return _auto_layers(self.layers, support_radius, dx)
 
     def wall_layers(self, support_radius, dx):
         # lattice layers at (k + ½)dx behind the face: the fluid lattice continued
         return dummy_layers(self.n_layers(support_radius, dx), dx, DUMMY)
 
 
+class Repulsive(Boundary):
+    """Repulsive boundary particles, Monaghan (1994) JCP 110:399 (Liu & Liu 2003).
+
+    One row of REPULSIVE particles on each wall face (offset 0) exerts on every fluid particle
+    within r0 the Lennard-Jones-like acceleration (:func:`lj_force`)
+    f_ij = D [(r0/r)^12 − (r0/r)^4] x_ij / r². The wall particles take no part in the SPH sums
+    (the fluid near a wall has a truncated kernel support), carry no pressure (p = 0) and do
+    not move.
+
+    Defaults:
+
+    * ``D = 'auto'``: max(5 g H, U²) [m² s-2]: Monaghan (1994) takes D = 5gH for flows of
+      depth H (H = the case's reference depth); Liu & Liu (2003) ask for D "in the same scale as
+      the square of the largest velocity". U = c0/10, the speed at Mach 0.1 (the WCSPH rule
+      c0 ≈ 10 U_max, ``reference/physics.md`` §0), which is the case's expected speed when
+      ``eos.c0`` is 'auto' with the default c0_factor = 10. For an impact (g = 0 or
+      U² ≫ gH) U² governs.
+    * ``r0 = 1.0`` dx, Monaghan's "initial particle spacing" (Liu & Liu's code uses dx/2; a
+      smaller r0 lets the fluid closer to the face). r0 must not exceed the kernel support.
+    * ``spacing = 0.5`` dx along the face: with spacing dx (and r0 = dx) a fluid particle
+      midway between two face particles is repelled only below 0.87 dx, so the barrier is
+      corrugated and fast fluid can pass through the gaps; dx/2 (as for the wall row of
+      Chalk et al. 2020) gives a nearly uniform barrier. Measured in the jet impact
+      (``configs/jet_impact.yaml``): closest approach 0.77 dx with dx/2, 0.64 dx with dx.
+
+    Caution: the force is stiff well inside r0 ((r0/r)^12 = 4096 at r = r0/2), so fluid must
+    not start within r0 of the face. Fluid lattices that start dx/2 from the face (the tank
+    cases) need r0 ≤ 0.5 dx: with r0 = dx the hydrostatic tank stops on the density guard in
+    4 steps. With r0 = 0.5 dx the jet impact (U = 18 m/s, D = U² … 10 U²) stops on the density
+    guard at first contact (ρ > 1.5 ρ0), and the hydrostatic tank (h = 1.3 dx) runs but with
+    interior pressure errors of ~45 % (no wall particles in the fluid's sums).
+    """
+
+    kind: Literal["repulsive"] = "repulsive"
+    D: Annotated[float, Field(gt=0)] | Literal["auto"] = Field(
+        "auto", description="force strength D [m2 s-2]; 'auto' = max(5 g H, (c0/10)²)")
+    r0: float = Field(1.0, gt=0, le=4.0, description="cut-off distance r0 in units of dx [-]")
+    spacing: float = Field(0.5, gt=0.05, le=2.0,
+                           description="spacing of the repulsive particles along the face, in units of dx [-]")
+
+    def strength(self, scales) -> float:
+        """D [m² s-2] for a scene with these scales."""
+        if self.D != "auto":
+            return float(self.D)
+        g = math.hypot(*scales.gravity)
+        u = scales.c0 / 10.0
+        return max(5.0 * g * scales.depth, u * u)
+
+    def force_params(self, scales) -> tuple[float, float]:
+        """``lp`` of :func:`lj_force`: (D [m² s-2], r0 [m])."""
+        return (self.strength(scales), float(self.r0) * scales.dx)
+
+    def wcsph_terms(self, scales):
+        from sphkit.physics.wcsph import Term, import_line
+
+        lp = self.force_params(scales)
+        return [Term(
+            name="repulsive_walls",
+            description=f"Lennard-Jones wall force (Monaghan 1994; D = {lp[0]:.4g} m2/s2, "
+                        f"r0 = {self.r0:g} dx, p1 = 12, p2 = 4); wall particles not in the SPH sums",
+            imports=(import_line(__name__, "lj_force", "lj_force"),),
+            dependencies=(__name__,),
+            args=("ljp",),
+            params={"ljp": lp},
+            code={"fluid_pair_pre": _repulsive_pair("lj_force", "ljp")},
+        )]
+
+    def n_layers(self, support_radius, dx):
+        return 1
+
+    def wall_layers(self, support_radius, dx):
+        if self.r0 * dx > support_radius * (1 + 1e-12):
+            raise ValueError(f"boundary.r0 = {self.r0} dx exceeds the kernel support "
+                             f"{support_radius / dx:.3g} dx; the force would be truncated")
+        return [WallLayer(0.0, float(self.spacing) * dx, REPULSIVE)]
+
+
+class CoupledDynamic(Boundary):
+    """Coupled dynamic solid boundary treatment (CDSBT), Liu, Shao & Chang (2012) Sci. China
+    Tech. Sci. 55:244; Shao, Li, Liu & Liu (2012) Comput. Struct. 100–101:18
+    (``reference/physics.md`` §1(a)).
+
+    * One row of REPULSIVE particles on the face (offset 0, spacing ``repulsive_spacing``)
+      exerts the soft kernel-shaped force F = 0.01 c0² χ(r) f(η) x_ij/r² (:func:`cdsbt_force`)
+      on approaching fluid particles.
+    * ``layers`` rows of DUMMY particles behind it at (k + ½)dx, k = 0 … n−1 (the fluid lattice
+      continued around the corners), fill the kernel support and enter the fluid's continuity
+      and momentum sums like fluid particles (velocity 0).
+
+    Layout choice: the dummy rows sit at (k + ½)dx rather than k·dx. With rows at k·dx the
+    solid (one row per dx of depth, each standing for a dx-thick slab) would reach dx/2 into the
+    first fluid row's volume; with (k + ½)dx the dummy lattice is the fluid lattice continued,
+    so a wall particle stands for exactly the solid behind the face and the wall has the fluid's
+    number density. The repulsive row is therefore *not* in the SPH sums: adding it would put
+    1 + dx/spacing rows in the first dx behind the face, an over-dense wall. Its fields are
+    estimated all the same (the "field functions of virtual solid particles" of the CDSBT
+    abstract): p = Shepard interpolation Σ_f p_f W/Σ_f W of the fluid, ρ = EOS⁻¹(p), in the
+    ``pre_rates`` pass, in both ``dummy_fields`` modes (integrators evolve only DUMMY density,
+    and these values are only read out, e.g. as the pressure on the face).
+
+    ``dummy_fields``:
+
+    * ``continuity`` (default): DBC-like, the dummies' density evolves by the continuity
+      equation over their fluid neighbours, p = EOS(ρ), ρ ≥ ρ0 if ``clamp``.
+    * ``interpolate``: p_D = Σ_f p_f W_Df / Σ_f W_Df (Adami's formula without the gravity term),
+      ρ_D = EOS⁻¹(p_D); p ≥ 0 if ``clamp``; p = 0, ρ = ρ0 without fluid neighbours.
+
+    ``cutoff`` Δd = 1.0 dx (default): Δd is the initial particle spacing in the notation of Liu,
+    Shao & Chang (χ = 1 − r/Δd) [M]; Chalk et al. (2020) use 1.5 dx with a face spacing of dx/2.
+    Of the two, 1.0 dx keeps the force on the first fluid row only (the second row, at 1.5 dx,
+    is outside either cut-off) and is the weaker at rest: a first-row particle on the lattice
+    (dx/2 from the face) feels ≈ 1.05 × 0.01 c0²/dx with Δd = dx against ≈ 1.66 × 0.01 c0²/dx
+    with 1.5 dx (face spacing dx/2). Caution: with this layout the force does act on fluid at
+    rest. Measured in the hydrostatic tank (``configs/hydrostatic_tank.yaml``, h = 2 dx; 26 g
+    on the first row at t = 0): Δd = 1.0 dx lifts the first row to 0.86 dx and gives an
+    interior pressure error L∞ = 18 % at t = 4.5 s (dummy walls: 1.4 %); Δd = 1.5 dx: 1.33 dx
+    and 36 % at t = 1.5 s; ``cutoff: 0.5`` (the rest distance of the first fluid row, cf. Liu &
+    Liu's r0 = dx/2 for the same layout) acts only on fluid closer to the face than the lattice,
+    i.e. approaching fluid: 0.50 dx and 2.0 % at t = 1.5 s.
+    ``repulsive_spacing`` = 0.5 dx (Chalk et al. 2020: "dummy and repulsive particles at the
+    wall boundary ... spaced apart by Δx/2") keeps the force field along the face smooth.
+    """
+
+    kind: Literal["coupled_dynamic"] = "coupled_dynamic"
+    layers: Annotated[int, Field(ge=1, le=12)] | Literal["auto"] = Field(
+        "auto", description="dummy rows behind each face [-]; 'auto' fills the kernel support: "
+        "ceil(support radius / dx)")
+    cutoff: float = Field(1.0, gt=0, le=3.0, description="cut-off Δd of χ = 1 − r/Δd, in units of dx [-]")
+    repulsive_spacing: float = Field(0.5, gt=0.05, le=2.0,
+                                     description="spacing of the repulsive row on the face, in units of dx [-]")
+    dummy_fields: Literal["continuity", "interpolate"] = Field(
+        "continuity", description="dummy density/pressure: 'continuity' = evolved by the "
+        "continuity equation (DBC-like); 'interpolate' = Shepard-interpolated fluid pressure, "
+        "ρ = EOS⁻¹(p)")
+    clamp: bool = Field(True, description="continuity: clamp dummy density at ρ0 from below; "
+                        "interpolate: clamp interpolated pressure at 0 from below [-]")
+
+    def force_params(self, scales) -> tuple[float, float, float]:
+        """``cp`` of :func:`cdsbt_force`: (0.01 c0² [m² s-2], Δd [m], 1/(0.75 h) [1/m])."""
+        return (0.01 * scales.c0 * scales.c0, float(self.cutoff) * scales.dx, 1.0 / (0.75 * scales.h))
+
+    def wcsph_terms(self, scales):
+        from sphkit.physics.wcsph import PassSpec, Term, import_line
+
+        cp = self.force_params(scales)
+        interp = self.dummy_fields == "interpolate"
+        i_filter = "tag[i] == REPULSIVE or tag[i] == DUMMY" if interp else "tag[i] == REPULSIVE"
+        src, args = _wall_pass(i_filter, "shepard", gravity=False, ghost_velocity=False, clamp=self.clamp)
+        who = "repulsive row and dummies" if interp else "repulsive row"
+        return [Term(
+            name="coupled_dynamic_walls",
+            description=f"CDSBT soft wall force 0.01 c0² χ f(η) x/r² (Liu, Shao & Chang 2012; "
+                        f"Δd = {self.cutoff:g} dx); repulsive row not in the SPH sums",
+            imports=(import_line(__name__, "cdsbt_force", "cdsbt_force"),),
+            dependencies=(__name__,),
+            args=("cdp",),
+            params={"cdp": cp},
+            code={"fluid_pair_pre": _repulsive_pair("cdsbt_force", "cdp")},
+            passes=(PassSpec("wall fields", WALL_PASS, src, args, "pre_rates",
+                             f"CDSBT {who}: p = Σ_f p_f W/Σ_f W, ρ = EOS⁻¹(p)"
+                             + (", p ≥ 0" if self.clamp else "")),),
+            continuity_tags=() if interp else ("DUMMY",),
+        )]
+
+    def n_dummy_layers(self, support_radius, dx) -> int:
+        return _auto_layers(self.layers, support_radius, dx)
+
+    def n_layers(self, support_radius, dx):
+        return 1 + self.n_dummy_layers(support_radius, dx)
+
+    def wall_layers(self, support_radius, dx):
+        face = WallLayer(0.0, float(self.repulsive_spacing) * dx, REPULSIVE)
+        return [face, *dummy_layers(self.n_dummy_layers(support_radius, dx), dx, DUMMY)]
+
+
 @hookimpl
 def sphkit_add_components(registry):
     registry.add(Dummy)
+    registry.add(Repulsive)
+    registry.add(CoupledDynamic)

@@ -142,3 +142,65 @@ def _margin(wall_layers, dx: float) -> float:
 def sphkit_add_components(registry):
     registry.add(DamBreak2D)
     registry.add(HydrostaticTank2D)
+    registry.add(JetImpact2D)
+
+
+class JetImpact2D(Case):
+    """A 2-D water slab hitting a flat rigid floor at speed U (water-hammer impact).
+
+    Issue text: "a 2D water slab (30 mm × 15 mm) moving at 18 m/s onto a flat wall,
+    dx = 0.75 mm (the annular-cavity conditions, Kulasegaram et al. 2002), c0 = 180 m/s".
+    The slab [width, height] [m] starts ``gap``·dx above the floor face y = 0, centred in an
+    open tank [width, height] [m] whose walls come from the boundary model, with the uniform
+    velocity (0, −U). The acoustic (water-hammer) pressure at first contact is ρ0 c0 U
+    (3.24 MPa, Δρ/ρ0 ≈ U/c0 = 10 % for the defaults). ``expected_speed`` = U, so c0 = 'auto'
+    with c0_factor 10 gives c0 = 10 U = 180 m/s.
+
+    Defaults: gravity 0 (over the ~2 ms of an impact g changes the speed by 0.02 m/s, 0.1 % of
+    U; set ``gravity`` to 9.81 to include it); gap = 2 dx, so the lowest fluid row (at 2.5 dx)
+    is outside the support of every wall particle for h ≤ 1.5 dx with the kernels of support 2h
+    and contact begins at t = gap·dx/U (83 µs for the defaults); tank 240 mm × 30 mm: the sheets
+    spreading along the floor (measured tip speed ≈ 40 m/s ≈ 2.2 U with dummy walls) reach
+    ±96 mm from the centre 2 ms after contact and the side walls (±120 mm) after ≈ 2.6 ms.
+    """
+
+    kind: Literal["jet_impact_2d"] = "jet_impact_2d"
+    gravity: float = Field(0.0, ge=0, description="gravitational acceleration g, pointing −y [m s-2]")
+    slab: tuple[Positive, Positive] = Field((0.030, 0.015), description="water slab [width, height] [m]")
+    speed: float = Field(18.0, gt=0, le=1000.0, description="initial downward slab speed U [m s-1]")
+    gap: float = Field(2.0, ge=0, le=100.0, description="initial clearance between the slab's lower "
+                       "edge and the floor face y = 0, in units of dx [-]")
+    tank: tuple[Positive, Positive] = Field((0.24, 0.03), description="tank inner [width, height] [m]")
+
+    @model_validator(mode="after")
+    def _slab_fits(self):
+        if self.slab[0] > self.tank[0] or self.gap * self.dx + self.slab[1] > self.tank[1]:
+            raise ValueError(f"slab {list(self.slab)} m at {self.gap} dx above the floor does not fit "
+                             f"in tank {list(self.tank)} m")
+        if min(self.slab) < 4 * self.dx:
+            raise ValueError(f"dx = {self.dx} m is too coarse for slab {list(self.slab)} m "
+                             "(need at least 4 particles across)")
+        return self
+
+    def expected_speed(self):
+        return float(self.speed)
+
+    def reference_depth(self):
+        return float(self.slab[1])
+
+    def impact_time(self) -> float:
+        """Time [s] at which the slab's lower edge reaches the floor face, gap·dx / U."""
+        return self.gap * self.dx / self.speed
+
+    def build(self, wall_layers):
+        dx = self.dx
+        # centred, on the lattice of the floor's dummy rows (x = (i + ½) dx)
+        x0 = round(0.5 * (self.tank[0] - self.slab[0]) / dx) * dx
+        fluid = fill_rectangle(x0, self.gap * dx, self.slab[0], self.slab[1], dx)
+        walls, wall_tags = tank_walls(self.tank[0], self.tank[1], wall_layers)
+        vel = np.zeros_like(fluid)
+        vel[1] = -float(self.speed)
+        margin = _margin(wall_layers, dx)
+        return CaseGeometry(fluid, walls, wall_tags, (-margin, -margin),
+                            (self.tank[0] + margin, 2.0 * self.tank[1]),
+                            np.zeros(fluid.shape[1]), np.zeros(walls.shape[1]), fluid_velocity=vel)

@@ -1,0 +1,332 @@
+"""Boundary models (``sphkit.physics.boundaries``): wall forces, wall layouts, the Adami wall
+pressure and ghost velocity, and that a plan compiles only the selected model's code."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sphkit.config import load_config
+from sphkit.geometry.lattice import tank_walls
+from sphkit.particles import DUMMY, FLUID, REPULSIVE
+from sphkit.physics.boundaries import CoupledDynamic, Dummy, Repulsive, cdsbt_force, lj_force
+from sphkit.scheduler import build_plan
+
+ROOT = Path(__file__).resolve().parents[1]
+HYDROSTATIC = ROOT / "configs" / "hydrostatic_tank.yaml"
+JET = ROOT / "configs" / "jet_impact.yaml"
+
+DX = 0.02
+H = 1.3 * DX
+SUPPORT = 2.0 * H
+LJ = (5.0 * 9.81 * 0.5, DX)  # D = 5 g H [m2 s-2], r0 = dx [m]
+
+
+def cdsbt(cutoff_dx: float):
+    return (0.01 * 22.0**2, cutoff_dx * DX, 1.0 / (0.75 * H))
+
+
+FORCES = {
+    "lj": (lambda r: lj_force(r, LJ), DX, ()),
+    # the breakpoints of f(η): η = 2/3, 1 (r = h/2, 0.75 h)
+    "cdsbt_1.0": (lambda r: cdsbt_force(r, cdsbt(1.0)), 1.0 * DX, (0.5 * H, 0.75 * H)),
+    "cdsbt_1.5": (lambda r: cdsbt_force(r, cdsbt(1.5)), 1.5 * DX, (0.5 * H, 0.75 * H)),
+    # cut-off beyond 1.5 h: there f(η) ends first (η = 2 at r = 1.5 h)
+    "cdsbt_3.0": (lambda r: cdsbt_force(r, cdsbt(3.0)), 1.5 * H, (0.5 * H, 0.75 * H)),
+}
+
+
+# ----------------------------------------------------------------------------- forces
+@pytest.mark.parametrize("name", FORCES)
+def test_force_vanishes_beyond_its_cutoff(name):
+    f, cut, _ = FORCES[name]
+    for r in np.linspace(cut, 3 * cut, 50):
+        assert f(r) == 0.0
+    assert f(0.0) == 0.0  # no division by zero for a coincident pair
+    assert f(cut * (1 - 1e-3)) > 0.0
+
+
+@pytest.mark.parametrize("name", FORCES)
+def test_force_is_repulsive_inside_its_cutoff(name):
+    """F > 0 with a_i = F x_ij: fluid i above a wall particle j (x_ij·ŷ > 0) is pushed up,
+    away from the wall, at every distance inside the cut-off."""
+    f, cut, _ = FORCES[name]
+    wall = np.array([0.0, 0.0])
+    for r in np.linspace(0.02 * cut, 0.999 * cut, 200):
+        for angle in (0.25 * math.pi, 0.5 * math.pi, 0.75 * math.pi):
+            xi = wall + r * np.array([math.cos(angle), math.sin(angle)])
+            a = f(r) * (xi - wall)
+            assert a[1] > 0.0
+            assert np.dot(a, xi - wall) > 0.0
+
+
+@pytest.mark.parametrize("name", FORCES)
+def test_force_is_continuous_in_r(name):
+    f, cut, breaks = FORCES[name]
+    # at the cut-off and at the breakpoints of the piecewise shape
+    for rb in (cut, *breaks):
+        eps = 1e-9 * rb
+        left, right = f(rb - eps) * rb * rb, f(rb + eps) * rb * rb
+        scale = max(abs(f(0.5 * cut)) * (0.5 * cut) ** 2, 1e-300)
+        assert abs(left - right) <= 1e-6 * scale, (rb, left, right)
+    # and everywhere: a jump would be an isolated spike among the differences of neighbouring
+    # samples (the functions are C1 except for the kink of χ at the cut-off)
+    r = np.linspace(0.3 * cut, 1.2 * cut, 20001)
+    g = np.array([f(x) * x * x for x in r])
+    d = np.abs(np.diff(g))
+    tol = 1e-12 * np.abs(g).max()
+    assert (d[1:-1] <= 3.0 * np.maximum(d[:-2], d[2:]) + tol).all()
+
+
+def test_lj_force_formula():
+    D, r0 = LJ
+    for r in (0.3 * r0, 0.7 * r0, 0.95 * r0):
+        expect = D * ((r0 / r) ** 12 - (r0 / r) ** 4) / r**2
+        assert lj_force(r, LJ) == pytest.approx(expect, rel=1e-12)
+
+
+def test_cdsbt_force_formula():
+    cp = cdsbt(1.5)
+    c, dd, inv = cp
+    for r in (0.2 * DX, 0.6 * DX, 0.9 * DX, 1.2 * DX):
+        eta = r * inv
+        f = 2 / 3 if eta <= 2 / 3 else (2 * eta - 1.5 * eta**2 if eta <= 1 else 0.5 * (2 - eta) ** 2)
+        assert cdsbt_force(r, cp) == pytest.approx(c * (1 - r / dd) * f / r**2, rel=1e-12)
+
+
+# ----------------------------------------------------------------------------- layouts
+def _lattice_walls(n: int, W: float, Ht: float, dx: float) -> set:
+    """Lattice sites ((i + ½)dx, (j + ½)dx) within n dx behind the faces of an open tank."""
+    out = set()
+    ni, nj = round(W / dx), round(Ht / dx)
+    for i in range(-n, ni + n):
+        for j in range(-n, nj):
+            if 0 <= i < ni and j >= 0:
+                continue
+            out.add((round((i + 0.5) * dx / dx * 2), round((j + 0.5) * dx / dx * 2)))
+    return out
+
+
+def _keys(pos, dx):
+    return {(round(x / dx * 2), round(y / dx * 2)) for x, y in pos.T}
+
+
+W_TANK, H_TANK = 0.4, 0.3  # 20 × 15 dx
+
+
+def test_dummy_layout_is_the_fluid_lattice_continued():
+    b = Dummy()
+    layers = b.wall_layers(SUPPORT, DX)
+    n = math.ceil(SUPPORT / DX)
+    assert b.n_layers(SUPPORT, DX) == n == 3
+    assert [lay.offset / DX for lay in layers] == pytest.approx([0.5, 1.5, 2.5])
+    assert all(lay.tag == DUMMY and lay.spacing == DX for lay in layers)
+    pos, tags = tank_walls(W_TANK, H_TANK, layers)
+    N, M = round(W_TANK / DX), round(H_TANK / DX)
+    assert pos.shape[1] == sum(N + 2 * k + 2 + 2 * (M + k) for k in range(n))
+    keys = _keys(pos, DX)
+    assert len(keys) == pos.shape[1]  # no duplicates
+    assert keys == _lattice_walls(n, W_TANK, H_TANK, DX)  # corners filled, nothing else
+    assert (tags == DUMMY).all()
+
+
+def _face_row_checks(pos, spacing):
+    on_face = (np.abs(pos[1]) < 1e-12) | (np.abs(pos[0]) < 1e-12) | (np.abs(pos[0] - W_TANK) < 1e-12)
+    assert on_face.all()
+    bottom = np.sort(pos[0, np.abs(pos[1]) < 1e-12])
+    assert bottom[0] == pytest.approx(0.0, abs=1e-12) and bottom[-1] == pytest.approx(W_TANK)
+    np.testing.assert_allclose(np.diff(bottom), spacing, rtol=1e-9)
+    left = np.sort(pos[1, np.abs(pos[0]) < 1e-12])
+    np.testing.assert_allclose(np.diff(left), spacing, rtol=1e-9)
+    assert left[-1] < H_TANK
+    assert pos.shape[1] == round(W_TANK / spacing) + 1 + 2 * (math.ceil(H_TANK / spacing - 1e-9) - 1)
+
+
+def test_repulsive_layout_is_one_row_on_the_face():
+    b = Repulsive()
+    layers = b.wall_layers(SUPPORT, DX)
+    assert len(layers) == 1 and layers[0].offset == 0.0 and layers[0].tag == REPULSIVE
+    assert layers[0].spacing == pytest.approx(0.5 * DX)
+    pos, tags = tank_walls(W_TANK, H_TANK, layers)
+    _face_row_checks(pos, 0.5 * DX)
+    assert (tags == REPULSIVE).all()
+    spaced = Repulsive(spacing=1.0).wall_layers(SUPPORT, DX)
+    assert spaced[0].spacing == pytest.approx(DX)
+    with pytest.raises(ValueError, match="r0"):
+        Repulsive(r0=3.0).wall_layers(SUPPORT, DX)
+
+
+def test_coupled_dynamic_layout():
+    b = CoupledDynamic()
+    layers = b.wall_layers(SUPPORT, DX)
+    assert layers[0].offset == 0.0 and layers[0].tag == REPULSIVE
+    assert layers[0].spacing == pytest.approx(0.5 * DX)
+    assert [lay.offset / DX for lay in layers[1:]] == pytest.approx([0.5, 1.5, 2.5])
+    assert all(lay.tag == DUMMY for lay in layers[1:])
+    assert b.n_layers(SUPPORT, DX) == 4
+    pos, tags = tank_walls(W_TANK, H_TANK, layers)
+    _face_row_checks(pos[:, tags == REPULSIVE], 0.5 * DX)
+    dummies = pos[:, tags == DUMMY]
+    assert _keys(dummies, DX) == _lattice_walls(3, W_TANK, H_TANK, DX)
+    # the face row lies dx/2 from the first dummy row and from the first fluid row: no overlap
+    d2 = ((pos[:, tags == REPULSIVE][:, :, None] - dummies[:, None, :]) ** 2).sum(axis=0)
+    assert math.sqrt(d2.min()) == pytest.approx(0.5 * DX)
+    assert CoupledDynamic(layers=2).n_layers(SUPPORT, DX) == 3
+
+
+# ----------------------------------------------------------------------------- plans
+def _plan(path, boundary: str, *extra):
+    return build_plan(load_config(path, [f"boundary={boundary}", *extra]))
+
+
+MODELS = {
+    "dummy": "{kind: dummy}",
+    "adami": "{kind: dummy, pressure: adami}",
+    "adami_no_slip": "{kind: dummy, pressure: adami, velocity: no_slip}",
+    "dbc_no_slip": "{kind: dummy, velocity: no_slip}",
+    "repulsive": "{kind: repulsive}",
+    "cdsbt": "{kind: coupled_dynamic}",
+    "cdsbt_interp": "{kind: coupled_dynamic, dummy_fields: interpolate}",
+}
+#: (lj_force, cdsbt_force, wall pre-pass, ghost velocity, continuity-evolved walls)
+EXPECT = {
+    "dummy": (False, False, False, False, True),
+    "adami": (False, False, True, False, False),
+    "adami_no_slip": (False, False, True, True, False),
+    "dbc_no_slip": (False, False, True, True, True),
+    "repulsive": (True, False, False, False, False),
+    "cdsbt": (False, True, True, False, True),
+    "cdsbt_interp": (False, True, True, False, False),
+}
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_plan_contains_only_the_selected_model(model):
+    plan = _plan(JET, MODELS[model])
+    src = plan.pass_source.source
+    text = plan.describe()
+    lj, cd, pre, ghost, cont = EXPECT[model]
+    assert ("lj_force" in src) == lj and ("Lennard-Jones" in text) == lj
+    assert ("cdsbt_force" in src) == cd and ("CDSBT" in text) == cd
+    assert ("def wall_fields_pass" in src) == pre and ("wall fields" in text) == pre
+    assert ("wall_vel" in src) == ghost and ("ghost velocity" in text) == ghost
+    assert ("continuity-evolved wall particle" in src) == cont
+    assert ("walls (dummy): continuity" in text) == cont
+    assert ("Adami et al. 2012, p_w" in text) == model.startswith("adami")
+    assert ("eos_density(pw, ep)" in src) == (model.startswith("adami") or cd)
+    names = [p.func for p in plan.pass_source.extra_passes]
+    assert names == (["wall_fields_pass"] if pre else [])
+    if ghost:
+        assert "wall_vel" in plan.pass_source.rates_args
+    compile(src, "<generated>", "exec")
+
+
+def test_repulsive_strength_auto():
+    plan = _plan(JET, "{kind: repulsive}")
+    s = plan.scales
+    assert s.c0 == pytest.approx(180.0)
+    # g = 0 in the jet case: D = (c0/10)² = U²
+    assert Repulsive().strength(s) == pytest.approx(18.0**2)
+    assert Repulsive(D=7.0).strength(s) == 7.0
+    tank = _plan(HYDROSTATIC, "{kind: repulsive}").scales
+    assert Repulsive().strength(tank) == pytest.approx(max(5 * 9.81 * 0.5, (tank.c0 / 10) ** 2))
+    lp = plan.params["ljp"]
+    assert lp == pytest.approx((324.0, s.dx))
+    cp = _plan(JET, "{kind: coupled_dynamic, cutoff: 1.5}").params["cdp"]
+    assert cp == pytest.approx((0.01 * 180.0**2, 1.5 * s.dx, 1.0 / (0.75 * s.h)))
+
+
+def test_jet_impact_case():
+    plan = _plan(JET, "{kind: coupled_dynamic}")
+    case, s, g = plan.components["case"], plan.scales, plan.geometry
+    assert (s.dx, s.c0, s.gravity) == (0.00075, pytest.approx(180.0), (0.0, -0.0))
+    assert g.fluid.shape[1] == 40 * 20
+    assert g.fluid[1].min() == pytest.approx(2.5 * s.dx)  # gap 2 dx below the slab's edge
+    assert g.fluid[1].max() == pytest.approx(2 * s.dx + 0.015 - 0.5 * s.dx)
+    assert 0.5 * (g.fluid[0].min() + g.fluid[0].max()) == pytest.approx(0.5 * case.tank[0], abs=s.dx)
+    np.testing.assert_array_equal(g.fluid_velocity[1], -18.0)
+    np.testing.assert_array_equal(g.fluid_velocity[0], 0.0)
+    assert case.impact_time() == pytest.approx(2 * 0.00075 / 18.0)
+    assert g.walls[1].min() < -2 * s.dx and g.domain_lo[1] < g.walls[1].min()
+    with pytest.raises(Exception, match="does not fit"):
+        load_config(JET, ["case.tank=[0.02, 0.03]"])
+
+
+# ----------------------------------------------------------------------------- compiled passes
+def _sim(path, *overrides):
+    from sphkit.engine import Simulation
+
+    cfg = load_config(path, ["run.threads=1", "output.path=unused.nc", *overrides])
+    return Simulation(cfg)
+
+
+def test_adami_wall_pressure_is_hydrostatic_and_ghost_velocity():
+    """One evaluation under a still column: p_w = ρ0 g (H − y_w) to within 2 % (Adami et al.
+    2012's extrapolation is exact for a linear pressure field); walls without fluid: p = 0, ρ = ρ0;
+    no-slip ghost velocity v_w = −ṽ_fluid."""
+    sim = _sim(HYDROSTATIC, "boundary={kind: dummy, pressure: adami, velocity: no_slip}")
+    pa, s = sim.particles, sim.scales
+    cfg = sim.config
+    Hd, g, W = cfg.case.depth, cfg.case.gravity, cfg.case.tank[0]
+    wall = pa.tag == DUMMY
+    # forget the initial hydrostatic wall state: the pre-pass alone must rebuild it
+    pa.p[wall] = 0.0
+    pa.rho[wall] = 2.0 * s.rho0
+    u = 0.3
+    pa.vel[0, pa.tag == FLUID] = u
+    sim.evaluate()
+    pa = sim.particles
+    wall = pa.tag == DUMMY
+    x, y = pa.pos[0], pa.pos[1]
+    exact = s.rho0 * g * (Hd - y)
+    # the floor particles within the support of the first fluid row (deeper ones have no fluid
+    # neighbour and rightly get p = 0; they are out of every fluid particle's reach)
+    floor = wall & (y < 0) & (y > -(s.support_radius - 0.5 * s.dx)) & (x > 3 * s.dx) & (x < W - 3 * s.dx)
+    err = np.abs(pa.p[floor] - exact[floor]) / exact[floor]
+    assert floor.sum() > 100 and err.max() < 0.02, err.max()
+    reach = s.support_radius - 0.5 * s.dx
+    side = wall & (y > 3 * s.dx) & (y < Hd - 3 * s.dx) & (((x < 0) & (x > -reach)) | ((x > W) & (x < W + reach)))
+    assert side.sum() > 50
+    assert np.abs(pa.p[side] - exact[side]).max() < 0.02 * s.rho0 * g * Hd
+    # density from the inverse EOS
+    eos = cfg.eos
+    np.testing.assert_allclose(pa.rho[floor], eos.density(pa.p[floor], s.c0), rtol=1e-12)
+    dry = wall & (y > Hd - 0.5 * s.dx + s.support_radius + 1e-9)
+    assert dry.sum() >= 2
+    np.testing.assert_array_equal(pa.p[dry], 0.0)
+    np.testing.assert_array_equal(pa.rho[dry], s.rho0)
+    # no-slip: v_w = 2·0 − Σ v_f W / Σ W = −u under the uniformly moving fluid, v_wall where dry
+    np.testing.assert_allclose(pa.wall_vel[0, floor], -u, rtol=1e-12)
+    np.testing.assert_allclose(pa.wall_vel[1, floor], 0.0, atol=1e-12)
+    np.testing.assert_array_equal(pa.wall_vel[:, dry], 0.0)
+
+
+@pytest.mark.parametrize("boundary", ["{kind: repulsive}", "{kind: coupled_dynamic}"])
+def test_repulsive_row_pushes_fluid_away(boundary):
+    """A slab at rest on the face (gap 0, p = 0, no viscosity): only the first fluid row, within
+    the cut-off of the face row, is accelerated, and upwards; no fluid feels a wall below."""
+    sim = _sim(JET, f"boundary={boundary}", "case.gap=0", "viscosity.kind=none")
+    pa, s = sim.particles, sim.scales
+    pa.vel[:] = 0.0
+    sim.evaluate()
+    pa = sim.particles
+    fl = pa.tag == FLUID
+    y = pa.pos[1]
+    first = fl & (y < s.dx)
+    assert first.sum() == 40
+    assert (pa.acc[1, first] > 0.0).all()
+    np.testing.assert_allclose(pa.acc[:, fl & (y > s.dx)], 0.0, atol=1e-9)
+    lp = sim.params.get("ljp") or sim.params["cdp"]
+    force = lj_force if "ljp" in sim.params else cdsbt_force
+    # the row directly above the middle of the face: the sum of the pair forces
+    face = pa.pos[:, pa.tag == REPULSIVE]
+    i = np.flatnonzero(first)[np.argmin(np.abs(pa.pos[0, first] - 0.12))]
+    xi = pa.pos[:, i]
+    expect = np.zeros(2)
+    for xj in face.T:
+        r = math.hypot(*(xi - xj))
+        expect += force(r, lp) * (xi - xj)
+    np.testing.assert_allclose(pa.acc[:, i], expect, rtol=1e-9, atol=1e-9 * abs(expect[1]))

@@ -42,9 +42,12 @@ class NoViscosity(Viscosity):
 def artificial_pi(vdotr, r2, rhobar, vp):
     # Monaghan (1992) ARA&A 30:543 eq. 4.2: Π = (−α c μ + β μ²)/ρ̄ for v·x < 0,
     # μ = h v·x/(r² + 0.01h²); vp = (α c0, β, h, 0.01 h²)
-    # min() instead of a branch: μ = 0 for separating pairs, and the loop stays vectorisable
-    mu = vp[2] * min(vdotr, 0.0) / (r2 + vp[3])
-    return (-vp[0] * mu + vp[1] * mu * mu) / rhobar
+    # min() instead of a branch (μ = 0 for separating pairs) keeps the loop vectorisable, and
+    # Π = h v·x (−α c (r² + η²) + β h v·x) / ((r² + η²)² ρ̄) needs one division, not two:
+    # the divide/sqrt unit is what limits the pair loop.
+    vr = vp[2] * min(vdotr, 0.0)
+    den = r2 + vp[3]
+    return vr * (vp[1] * vr - vp[0] * den) / (den * den * rhobar)
 
 
 class Artificial(Viscosity):

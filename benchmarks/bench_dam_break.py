@@ -106,6 +106,8 @@ def main(argv=None):
     ap.add_argument("--c-step", type=Path, help="path to wcsph2d.c: build it and run it beside sphkit")
     ap.add_argument("--breakdown", action="store_true", help="also time each stage separately")
     ap.add_argument("--json", type=Path, help="write raw results here")
+    ap.add_argument("--variants", default="", help="also compare cost per evaluation of: kgc, coupled "
+                    "(comma list), at the largest size below 200 and the most threads, medians side by side")
     args = ap.parse_args(argv)
     sizes = [int(s) for s in args.sizes.split(",")]
     threads = [int(t) for t in args.threads.split(",")]
@@ -138,9 +140,28 @@ def main(argv=None):
                 row["breakdown"] = run_sphkit(inv_dx, steps, th, breakdown=max(10, steps // 10))["breakdown"]
             rows.append(row)
             print(json.dumps(row), flush=True)
+    variants = {"kgc": ["corrector.kind=kgc"], "coupled": ["boundary.kind=coupled_dynamic"]}
+    ratios = {}
+    if args.variants:
+        inv_dx = max([s for s in sizes if s < 200] or sizes)
+        th = max(threads)
+        probe = run_sphkit(inv_dx, 20, th)
+        steps = max(20, int(args.seconds * probe["force_evaluations_per_second"] / (2 * probe["particles"])))
+        names = ["plain"] + [v for v in args.variants.split(",") if v]
+        samples = {n: [] for n in names}
+        for _ in range(args.repeats):  # alternate the variants so drifts in machine load hit all alike
+            for n in names:
+                r = run_sphkit(inv_dx, steps, th, extra=variants.get(n, []))
+                samples[n].append(r["wall_seconds"] / r["rate_evaluations"])
+        base = statistics.median(samples["plain"])
+        for n in names:
+            ratios[n] = {"seconds_per_evaluation": statistics.median(samples[n]),
+                         "ratio_to_plain": statistics.median(samples[n]) / base, "runs": samples[n]}
+            print(json.dumps({"variant": n, "inv_dx": inv_dx, "threads": th, **ratios[n]}), flush=True)
     if args.json:
         args.json.write_text(json.dumps({"machine": platform.uname()._asdict(), "cpus": os.cpu_count(),
-                                         "date": time.strftime("%Y-%m-%d"), "rows": rows}, indent=2))
+                                         "date": time.strftime("%Y-%m-%d"), "rows": rows,
+                                         "variants": ratios}, indent=2))
 
 
 if __name__ == "__main__":

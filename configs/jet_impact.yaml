@@ -5,7 +5,7 @@ name: jet_impact
 case:       {kind: jet_impact_2d, dx: 0.00075, slab: [0.030, 0.015], speed: 18.0, gap: 2.0,
              tank: [0.24, 0.03], gravity: 0.0}
 kernel:     {kind: wendland_c2, h_factor: 1.3}
-boundary:   {kind: coupled_dynamic, cutoff: 1.0, repulsive_spacing: 0.5, dummy_fields: continuity}
+boundary:   {kind: coupled_dynamic, repulsive_spacing: 0.5, dummy_fields: continuity}
 eos:        {kind: tait, gamma: 7, c0: auto, c0_factor: 10}
 viscosity:  {kind: artificial, alpha: 0.1}
 integrator: {kind: predictor_corrector, cfl: 0.25, t_end: 0.0015833}

@@ -145,14 +145,30 @@ def _face_row_checks(pos, spacing):
     assert pos.shape[1] == round(W_TANK / spacing) + 1 + 2 * (math.ceil(H_TANK / spacing - 1e-9) - 1)
 
 
-def test_repulsive_layout_is_one_row_on_the_face():
+def test_repulsive_layout_is_one_row_r0_from_the_resting_fluid():
+    """Default: one row dx/2 behind the face (spacing dx/2), so that the first fluid row, dx/2
+    inside the face, rests exactly r0 = dx from it (Monaghan's layout: F(r0) = 0 at rest)."""
     b = Repulsive()
+    assert (b.offset, b.r0) == (0.5, 1.0)
     layers = b.wall_layers(SUPPORT, DX)
-    assert len(layers) == 1 and layers[0].offset == 0.0 and layers[0].tag == REPULSIVE
+    assert len(layers) == 1 and layers[0].tag == REPULSIVE
+    assert layers[0].offset == pytest.approx(0.5 * DX)
     assert layers[0].spacing == pytest.approx(0.5 * DX)
     pos, tags = tank_walls(W_TANK, H_TANK, layers)
-    _face_row_checks(pos, 0.5 * DX)
     assert (tags == REPULSIVE).all()
+    # the face contour moved dx/2 outwards, sampled every dx/2 from the corners: y = −dx/2
+    # under the tank (x = −dx/2 … W + dx/2), x = −dx/2 and x = W + dx/2 beside it (y < H)
+    q = 0.25 * DX  # keys in units of dx/4
+    nb, nh = round(W_TANK / q), round(H_TANK / q)
+    expect = {(i, -2) for i in range(-2, nb + 3, 2)}
+    expect |= {(x, j) for x in (-2, nb + 2) for j in range(0, nh, 2)}
+    keys = {(round(x / q), round(y / q)) for x, y in pos.T}
+    assert len(keys) == pos.shape[1] and keys == expect
+    fluid = np.array([[0.5 * DX], [0.5 * DX]])  # the corner particle of the fluid lattice
+    d = np.sqrt(((pos - fluid) ** 2).sum(axis=0))
+    assert d.min() == pytest.approx(b.r0 * DX)
+    on_face = Repulsive(offset=0.0, r0=0.5).wall_layers(SUPPORT, DX)
+    assert on_face[0].offset == 0.0
     spaced = Repulsive(spacing=1.0).wall_layers(SUPPORT, DX)
     assert spaced[0].spacing == pytest.approx(DX)
     with pytest.raises(ValueError, match="r0"):
@@ -231,8 +247,10 @@ def test_repulsive_strength_auto():
     # g = 0 in the jet case: D = (c0/10)² = U²
     assert Repulsive().strength(s) == pytest.approx(18.0**2)
     assert Repulsive(D=7.0).strength(s) == 7.0
+    # the tank: (c0/10)² = g H, the square of its expected speed √(gH)
     tank = _plan(HYDROSTATIC, "{kind: repulsive}").scales
-    assert Repulsive().strength(tank) == pytest.approx(max(5 * 9.81 * 0.5, (tank.c0 / 10) ** 2))
+    assert Repulsive().strength(tank) == pytest.approx((tank.c0 / 10) ** 2)
+    assert Repulsive().strength(tank) == pytest.approx(9.81 * 0.5)
     lp = plan.params["ljp"]
     assert lp == pytest.approx((324.0, s.dx))
     cp = _plan(JET, "{kind: coupled_dynamic, cutoff: 1.5}").params["cdp"]
@@ -304,13 +322,34 @@ def test_adami_wall_pressure_is_hydrostatic_and_ghost_velocity():
     np.testing.assert_array_equal(pa.wall_vel[:, dry], 0.0)
 
 
-@pytest.mark.parametrize("boundary", ["{kind: repulsive}", "{kind: coupled_dynamic}"])
-def test_repulsive_row_pushes_fluid_away(boundary):
-    """A slab at rest on the face (gap 0, p = 0, no viscosity): only the first fluid row, within
-    the cut-off of the face row, is accelerated, and upwards; no fluid feels a wall below."""
+WALL_FORCE_MODELS = ["{kind: repulsive}", "{kind: coupled_dynamic}"]
+
+
+@pytest.mark.parametrize("boundary", WALL_FORCE_MODELS)
+def test_wall_force_vanishes_on_resting_fluid(boundary):
+    """The default layouts put the face row's cut-off exactly at the resting first fluid row
+    (repulsive: row dx/2 behind the face, r0 = dx; coupled_dynamic: row on the face, Δd = dx/2),
+    so a slab resting on the lattice (gap 0, p = 0, no viscosity, no gravity) feels no wall
+    force at all."""
+    sim = _sim(JET, f"boundary={boundary}", "case.gap=0", "viscosity.kind=none")
+    pa = sim.particles
+    pa.vel[:] = 0.0
+    sim.evaluate()
+    pa = sim.particles
+    fl = pa.tag == FLUID
+    assert pa.pos[1, fl].min() == pytest.approx(0.5 * sim.scales.dx)
+    np.testing.assert_allclose(pa.acc[:, fl], 0.0, atol=1e-9)
+
+
+@pytest.mark.parametrize("boundary", WALL_FORCE_MODELS)
+def test_repulsive_row_pushes_approaching_fluid_away(boundary):
+    """The slab moved dx/4 closer to the face than its resting lattice position (p = 0, no
+    viscosity): only the first fluid row, now inside the cut-off of the face row, is
+    accelerated, and upwards; no fluid feels a wall below."""
     sim = _sim(JET, f"boundary={boundary}", "case.gap=0", "viscosity.kind=none")
     pa, s = sim.particles, sim.scales
     pa.vel[:] = 0.0
+    pa.pos[1, pa.tag == FLUID] -= 0.25 * s.dx
     sim.evaluate()
     pa = sim.particles
     fl = pa.tag == FLUID
@@ -329,4 +368,5 @@ def test_repulsive_row_pushes_fluid_away(boundary):
     for xj in face.T:
         r = math.hypot(*(xi - xj))
         expect += force(r, lp) * (xi - xj)
+    assert expect[1] > 0.0
     np.testing.assert_allclose(pa.acc[:, i], expect, rtol=1e-9, atol=1e-9 * abs(expect[1]))

@@ -11,11 +11,17 @@ Models (``reference/physics.md`` §1(a)–(c)):
                      the fluid lattice continued. Wall pressure by the continuity equation (DBC,
                      Crespo et al. 2007) or by the extrapolation of Adami, Hu & Adams (2012);
                      optional no-slip ghost velocity (Adami et al. 2012) in the viscous term.
-``repulsive``        one row of REPULSIVE particles on the face exerting the Lennard-Jones-like
-                     force of Monaghan (1994) on fluid; no SPH interaction.
+``repulsive``        one row of REPULSIVE particles dx/2 behind the face (resting fluid r0 = dx
+                     from it) exerting the Lennard-Jones-like force of Monaghan (1994) on fluid;
+                     no SPH interaction.
 ``coupled_dynamic``  the coupled dynamic solid boundary treatment (CDSBT) of Liu, Shao & Chang
                      (2012) and Shao et al. (2012): a REPULSIVE row on the face exerting a soft,
-                     kernel-shaped force, plus dummy layers behind it that enter the fluid sums.
+                     kernel-shaped force within Δd = dx/2 (the resting distance of the fluid),
+                     plus dummy layers behind it that enter the fluid sums.
+
+Both wall forces vanish on fluid at rest on the lattice: their cut-off (r0, Δd) equals the
+distance of the first fluid row from the repulsive row, as in the layouts of Monaghan (1994)
+and Liu, Shao & Chang (2012), so they act only on fluid that approaches the wall.
 
 Units: SI throughout (m, s, kg m-3, Pa); force functions return the coefficient F [s-2] of the
 acceleration a_i = F(r) x_ij [m s-2] of fluid particle i due to wall particle j.
@@ -272,40 +278,70 @@ class Dummy(Boundary):
 class Repulsive(Boundary):
     """Repulsive boundary particles, Monaghan (1994) JCP 110:399 (Liu & Liu 2003).
 
-    One row of REPULSIVE particles on each wall face (offset 0) exerts on every fluid particle
-    within r0 the Lennard-Jones-like acceleration (:func:`lj_force`)
+    One row of REPULSIVE particles per wall, ``offset`` behind the face, exerts on every fluid
+    particle within r0 the Lennard-Jones-like acceleration (:func:`lj_force`)
     f_ij = D [(r0/r)^12 − (r0/r)^4] x_ij / r². The wall particles take no part in the SPH sums
     (the fluid near a wall has a truncated kernel support), carry no pressure (p = 0) and do
     not move.
 
+    Layout (``offset = 0.5``, ``r0 = 1.0``, in dx). In Monaghan's layout the fluid at rest
+    sits r0 (the initial particle spacing) from the boundary particles, where F(r0) = 0: the
+    force acts only on fluid that comes closer than its resting position (Liu & Liu's code
+    does the same with r0 = dx/2 for fluid dx/2 from the boundary row). sphkit's fluid lattice
+    has its first row dx/2 inside the face, so the row sits dx/2 *behind* the face (where the
+    first dummy row of the other models sits), at distance offset + ½ = 1 dx = r0 from the
+    resting fluid. The face itself is then r0/2 from the row, where (r0/r)^12 = 4096: fluid
+    does not cross it. The rule for any other choice is r0 = offset + ½; with the row on the
+    face (offset 0) that is r0 = ½ (measured below). r0 must not exceed the kernel support.
+
     Defaults:
 
-    * ``D = 'auto'``: max(5 g H, U²) [m² s-2]: Monaghan (1994) takes D = 5gH for flows of
-      depth H (H = the case's reference depth); Liu & Liu (2003) ask for D "in the same scale as
-      the square of the largest velocity". U = c0/10, the speed at Mach 0.1 (the WCSPH rule
-      c0 ≈ 10 U_max, ``reference/physics.md`` §0), which is the case's expected speed when
-      ``eos.c0`` is 'auto' with the default c0_factor = 10. For an impact (g = 0 or
-      U² ≫ gH) U² governs.
-    * ``r0 = 1.0`` dx, Monaghan's "initial particle spacing" (Liu & Liu's code uses dx/2; a
-      smaller r0 lets the fluid closer to the face). r0 must not exceed the kernel support.
-    * ``spacing = 0.5`` dx along the face: with spacing dx (and r0 = dx) a fluid particle
-      midway between two face particles is repelled only below 0.87 dx, so the barrier is
-      corrugated and fast fluid can pass through the gaps; dx/2 (as for the wall row of
-      Chalk et al. 2020) gives a nearly uniform barrier. Measured in the jet impact
-      (``configs/jet_impact.yaml``): closest approach 0.77 dx with dx/2, 0.64 dx with dx.
+    * ``D = 'auto'`` = U² [m² s-2], U = c0/10, the speed at Mach 0.1 (the WCSPH rule
+      c0 ≈ 10 U_max, ``reference/physics.md`` §0), which is the case's expected maximum speed
+      when ``eos.c0`` is 'auto' with the default c0_factor = 10. Liu & Liu (2003) ask for D "in
+      the same scale as the square of the largest velocity"; Monaghan (1994) takes 5gH (also
+      gH or 10gH) for gravity flows of depth H, whose speeds are ≈ √(gH) … 2√(gH). Why U²:
+      (i) the pair potential is Φ(s) = D[(s^12 − 1)/12 − (s^4 − 1)/4], s = r0/r, so fluid
+      arriving head-on at U stops where Φ = ½U²: at r = 0.82 r0 for D = U² (0.75 r0 at 2U), well
+      outside the face (0.5 r0); a larger D only stiffens the wall. (ii) The contact oscillation,
+      ω = √(8D)/r0 at r0, must be resolved by Δt = cfl·h/c0: with D = (c0/10)² this is
+      ωΔt = 0.25·√8/10·h/r0 = 0.14 at h = 2 dx for every c0 and dx, against 0.32 for D = 5gH
+      in the tank (c0 = 10√(gH)). Measured (below): the tank depends on ωΔt, not on D itself.
+    * ``spacing = 0.5`` dx along the row: with spacing dx (and r0 = dx) a fluid particle
+      midway between two row particles is repelled only below 0.87 dx, so the barrier is
+      corrugated; dx/2 (as for the wall row of Chalk et al. 2020) gives a nearly uniform one.
+      Jet closest approach to the face: 0.27 dx with dx/2, 0.14 dx with dx.
 
-    Caution: the force is stiff well inside r0 ((r0/r)^12 = 4096 at r = r0/2), so fluid must
-    not start within r0 of the face. Fluid lattices that start dx/2 from the face (the tank
-    cases) need r0 ≤ 0.5 dx: with r0 = dx the hydrostatic tank stops on the density guard in
-    4 steps. With r0 = 0.5 dx the jet impact (U = 18 m/s, D = U² … 10 U²) stops on the density
-    guard at first contact (ρ > 1.5 ρ0), and the hydrostatic tank (h = 1.3 dx) runs but with
-    interior pressure errors of ~45 % (no wall particles in the fluid's sums).
+    Measured (``configs/hydrostatic_tank.yaml``: h = 2 dx, dx = 0.02 m, to t = 4.515 s; and the
+    jet impact ``configs/jet_impact.yaml``, U = 18 m/s, c0 = 180 m/s, h = 1.3 dx; ``docs/physics.md``):
+
+    * row on the face, r0 = dx (the former default): the fluid starts at r0/2, tank stops on
+      the density guard in 4 steps (D = 5gH or gH); jet: no crossing, closest 0.77 dx.
+    * row on the face, r0 = dx/2: tank stops at 0.042 s (h = 2 dx), or runs with interior
+      L1/L∞ 46 %/180 % (h = 1.3 dx; D = 5gH); jet stops on the density guard at first contact
+      (ρ > 1.5 ρ0).
+    * row dx/2 behind, r0 = dx (default): jet 0 crossings, closest approach 0.27 dx from the
+      face, peak density error 13 %; tank runs, interior L1/L∞ 3.0 %/34 %, max speed 0.48 m/s
+      with D = gH (the 'auto' value there; 3.2 %/40 %, 0.39 m/s in
+      ``tests/validation/test_hydrostatic_boundaries.py``, which writes fewer frames), but
+      20 %/110 % and 1.1 m/s with D = 5gH (ωΔt = 0.32), and 4.1 %/32 %, 0.04 m/s at t = 1.5 s
+      with D = 5gH and cfl 0.1.
+    * row dx behind, r0 = 1.5 dx (same rule): jet closest 0.19 dx; tank (D = 5gH) 5.3 %/56 %.
+
+    The remaining tank error is the model's: no wall particle is in the fluid's sums, so
+    within one support (4 dx at h = 2 dx) of a wall the pressure term pushes the fluid into the
+    wall and the force of the row alone holds it; the bed rows are compressed (first row at
+    0.41 dx instead of 0.5 dx) and slide. Use ``coupled_dynamic`` or ``dummy`` where pressure
+    near a wall matters.
     """
 
     kind: Literal["repulsive"] = "repulsive"
     D: Annotated[float, Field(gt=0)] | Literal["auto"] = Field(
-        "auto", description="force strength D [m2 s-2]; 'auto' = max(5 g H, (c0/10)²)")
+        "auto", description="force strength D [m2 s-2]; 'auto' = (c0/10)², the square of the "
+        "expected maximum speed")
     r0: float = Field(1.0, gt=0, le=4.0, description="cut-off distance r0 in units of dx [-]")
+    offset: float = Field(0.5, ge=0.0, le=4.0, description="distance of the repulsive row behind "
+                          "the wall face, in units of dx [-]; resting fluid is (offset + ½) dx from it")
     spacing: float = Field(0.5, gt=0.05, le=2.0,
                            description="spacing of the repulsive particles along the face, in units of dx [-]")
 
@@ -313,9 +349,8 @@ class Repulsive(Boundary):
         """D [m² s-2] for a scene with these scales."""
         if self.D != "auto":
             return float(self.D)
-        g = math.hypot(*scales.gravity)
         u = scales.c0 / 10.0
-        return max(5.0 * g * scales.depth, u * u)
+        return u * u
 
     def force_params(self, scales) -> tuple[float, float]:
         """``lp`` of :func:`lj_force`: (D [m² s-2], r0 [m])."""
@@ -343,7 +378,7 @@ class Repulsive(Boundary):
         if self.r0 * dx > support_radius * (1 + 1e-12):
             raise ValueError(f"boundary.r0 = {self.r0} dx exceeds the kernel support "
                              f"{support_radius / dx:.3g} dx; the force would be truncated")
-        return [WallLayer(0.0, float(self.spacing) * dx, REPULSIVE)]
+        return [WallLayer(float(self.offset) * dx, float(self.spacing) * dx, REPULSIVE)]
 
 
 class CoupledDynamic(Boundary):
@@ -376,18 +411,25 @@ class CoupledDynamic(Boundary):
     * ``interpolate``: p_D = Σ_f p_f W_Df / Σ_f W_Df (Adami's formula without the gravity term),
       ρ_D = EOS⁻¹(p_D); p ≥ 0 if ``clamp``; p = 0, ρ = ρ0 without fluid neighbours.
 
-    ``cutoff`` Δd = 1.0 dx (default): Δd is the initial particle spacing in the notation of Liu,
-    Shao & Chang (χ = 1 − r/Δd) [M]; Chalk et al. (2020) use 1.5 dx with a face spacing of dx/2.
-    Of the two, 1.0 dx keeps the force on the first fluid row only (the second row, at 1.5 dx,
-    is outside either cut-off) and is the weaker at rest: a first-row particle on the lattice
-    (dx/2 from the face) feels ≈ 1.05 × 0.01 c0²/dx with Δd = dx against ≈ 1.66 × 0.01 c0²/dx
-    with 1.5 dx (face spacing dx/2). Caution: with this layout the force does act on fluid at
-    rest. Measured in the hydrostatic tank (``configs/hydrostatic_tank.yaml``, h = 2 dx; 26 g
-    on the first row at t = 0): Δd = 1.0 dx lifts the first row to 0.86 dx and gives an
-    interior pressure error L∞ = 18 % at t = 4.5 s (dummy walls: 1.4 %); Δd = 1.5 dx: 1.33 dx
-    and 36 % at t = 1.5 s; ``cutoff: 0.5`` (the rest distance of the first fluid row, cf. Liu &
-    Liu's r0 = dx/2 for the same layout) acts only on fluid closer to the face than the lattice,
-    i.e. approaching fluid: 0.50 dx and 2.0 % at t = 1.5 s.
+    ``cutoff`` Δd = 0.5 dx (default). In χ = 1 − r/Δd of Liu, Shao & Chang, Δd is the initial
+    particle spacing [M] and, in their layout, resting fluid sits Δd from the boundary
+    particles, so χ = 0 at rest and the force acts only on fluid that approaches closer than
+    its resting position. In this layout the first fluid row rests dx/2 from the face row, so
+    the equivalent cut-off is Δd = dx/2 (the rule: Δd = the resting distance of the first fluid
+    row from the repulsive row; cf. Liu & Liu's r0 = dx/2 for fluid dx/2 from their boundary
+    row). Chalk et al. (2020) use 1.5 dx (face spacing dx/2). With Δd = dx or 1.5 dx the
+    force acts on fluid at rest (≈ 1.05 or 1.66 × 0.01 c0²/dx on a first-row particle, 26 g
+    in the tank) and pushes it off the wall, where the dummy walls were already holding it.
+    Measured in the hydrostatic tank (``configs/hydrostatic_tank.yaml``, h = 2 dx, dummy
+    fields by continuity, no corrector): Δd = 1.0 dx lifts the first row to 0.86 dx and gives an
+    interior pressure error L∞ = 18 % at t = 4.5 s; Δd = 1.5 dx: 1.33 dx and 36 % at t = 1.5 s;
+    Δd = 0.5 dx: first row stays at 0.50 dx, L∞ = 1.4 % at t = 4.515 s (as dummy walls alone,
+    1.4 %; ``interpolate``: 1.9 %; with KGC 1.9 % / 2.2 %). In the jet impact
+    (``configs/jet_impact.yaml``, U = 18 m/s) no fluid crosses the face with either cut-off:
+    closest approach 0.68 dx (Δd = 0.5 dx) / 0.69 dx (1.0 dx) with ``continuity`` dummies,
+    whose pressure alone keeps the fluid beyond dx/2, so the soft force never acts there;
+    0.28 dx / 0.37 dx with ``interpolate``, where it does; peak density error 14 % / 14 %
+    (``continuity``) and 19 % / 18 % (``interpolate``). ``docs/physics.md`` lists the commands.
     ``repulsive_spacing`` = 0.5 dx (Chalk et al. 2020: "dummy and repulsive particles at the
     wall boundary ... spaced apart by Δx/2") keeps the force field along the face smooth.
     """
@@ -396,7 +438,8 @@ class CoupledDynamic(Boundary):
     layers: Annotated[int, Field(ge=1, le=12)] | Literal["auto"] = Field(
         "auto", description="dummy rows behind each face [-]; 'auto' fills the kernel support: "
         "ceil(support radius / dx)")
-    cutoff: float = Field(1.0, gt=0, le=3.0, description="cut-off Δd of χ = 1 − r/Δd, in units of dx [-]")
+    cutoff: float = Field(0.5, gt=0, le=3.0, description="cut-off Δd of χ = 1 − r/Δd, in units of dx [-]; "
+                          "0.5 = the resting distance of the first fluid row from the face row")
     repulsive_spacing: float = Field(0.5, gt=0.05, le=2.0,
                                      description="spacing of the repulsive row on the face, in units of dx [-]")
     dummy_fields: Literal["continuity", "interpolate"] = Field(

@@ -26,6 +26,7 @@ Insertion points of the rates pass (fluid particle i, neighbour j with r < suppo
 
 from __future__ import annotations
 
+import os
 import textwrap
 from dataclasses import dataclass, field
 
@@ -33,7 +34,12 @@ from dataclasses import dataclass, field
 #: fastmath: without 'reassoc' LLVM may not reorder the neighbour sums and so never vectorises
 #: them (measured 1.5–1.9× on the rates pass); 'nnan'/'ninf' stay off so NaN guards still work.
 #: Results stay deterministic for a given build and thread count.
-JIT_FLAGS = "parallel=True, cache=True, error_model='numpy', fastmath={'reassoc', 'contract'}"
+#: ``$SPHKIT_PASS_FASTMATH`` (comma list, default "reassoc,contract"; empty = off) overrides
+#: it, for measurements; the flags are part of the generated source, hence of its cache key.
+_FASTMATH = os.environ.get("SPHKIT_PASS_FASTMATH", "reassoc,contract")
+_FLAGS = {f.strip() for f in _FASTMATH.split(",") if f.strip()} - {"nnan", "ninf", "fast"}
+JIT_FLAGS = ("parallel=True, cache=True, error_model='numpy', fastmath="
+             + (repr(sorted(_FLAGS)).replace("[", "{").replace("]", "}") if _FLAGS else "False"))
 
 #: arguments of the rates pass every scene has; terms append theirs
 BASE_ARGS = ("pos", "vel", "rho", "p", "pr2", "mass", "tag", "cell", "cell_start", "ncx", "kp",

@@ -1,0 +1,277 @@
+"""sphkit against PySPH on the same 2-D dam break (optional; not part of CI).
+
+Installs PySPH (1.0b2, Cython extensions) in its own venv, outside the project's dependencies,
+and runs ``benchmarks/pysph_dam_break.py`` (PySPH's ``dam_break_2d`` example with mass and h set
+from dx and sphkit's lattice, see its docstring) and ``sphkit run configs/dam_break.yaml`` with
+the same problem:
+
+    column 1 × 2 m in a 4 × 4 m tank, dx (same particles: fluid at (i + ½)dx, ⌈2h/dx⌉ wall
+    layers at (k + ½)dx), h = 1.3 dx, mass = ρ0 dx², Wendland C2 (PySPH WendlandQuintic),
+    Tait γ = 7, c0 = 10√(2g·2) = 62.64 m/s, artificial viscosity α = 0.1, dummy (DBC) walls
+    with ρ_w ≥ ρ0, hydrostatic start, predictor–corrector with one rate evaluation per step
+    (PySPH PECIntegrator + WCSPHStep; sphkit integrator.kind = predictor_corrector), adaptive
+    Δt with the same CFL number (PySPH cfl; sphkit integrator.cfl = force_factor), the same
+    physical end time, the same thread count (OMP_NUM_THREADS + --openmp; NUMBA_NUM_THREADS +
+    run.threads).
+
+The codes are alternated (repeat r: PySPH first when r is even, sphkit first when odd), each
+run in a fresh process, after one untimed warm-up of each (PySPH compiles its generated
+extension into ~/.pysph, numba fills its cache). Wall time is that of the time-stepping loop
+(PySPH ``solver.solve()``; sphkit's ``wall_seconds``), start-up and compilation excluded; the
+whole process time is reported too. Medians over repeats. Fronts (x of the rightmost fluid
+particle with y < 3 dx) at t_end are compared with Martin & Moyce (1952), Z = x/L at
+T = t√(2g/L), L = 1 m.
+
+    python benchmarks/compare_pysph.py                     # install PySPH (minutes), then compare
+    python benchmarks/compare_pysph.py --skip-install --repeats 3 --threads 2 --dx 0.02 --t-end 0.45
+    python benchmarks/compare_pysph.py --venv ~/pysph-venv --json out/pysph.json
+
+The venv defaults to $SPHKIT_PYSPH_VENV or /tmp/sphkit-pysph-venv (a path under benchmarks/
+would not be git-ignored: .gitignore ignores only directories named exactly .venv).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIG = ROOT / "configs" / "dam_break.yaml"
+PYSPH_SCRIPT = Path(__file__).resolve().parent / "pysph_dam_break.py"
+G = 9.81
+L = 1.0  # column width [m], Martin & Moyce's a
+C0 = 10.0 * math.sqrt(2.0 * G * 2.0)
+PYSPH_VERSION = "1.0b2"
+BUILD_DEPS = ["cython", "numpy", "mako", "compyle", "cyarray", "setuptools", "wheel"]
+DEFAULT_VENV = os.environ.get("SPHKIT_PYSPH_VENV", "/tmp/sphkit-pysph-venv")
+
+
+def log(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+# ----------------------------------------------------------------------------- PySPH venv
+def venv_python(venv: Path) -> Path:
+    return venv / "bin" / "python"
+
+
+def pysph_version(venv: Path) -> str | None:
+    py = venv_python(venv)
+    if not py.exists():
+        return None
+    r = subprocess.run([str(py), "-c", "import pysph, pysph.base.nnps; print(pysph.__version__)"],
+                       capture_output=True, text=True)
+    return r.stdout.strip() if r.returncode == 0 else None
+
+
+def install_pysph(venv: Path) -> str:
+    """Create ``venv`` and pip-install PySPH there (its Cython extensions build in minutes)."""
+    have = pysph_version(venv)
+    if have:
+        log(f"PySPH {have} already in {venv}")
+        return have
+    if not venv_python(venv).exists():
+        log(f"creating venv {venv}")
+        subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
+    pip = [str(venv_python(venv)), "-m", "pip", "install"]
+    subprocess.run([*pip, "--upgrade", "pip"], check=True)
+    subprocess.run([*pip, *BUILD_DEPS], check=True)
+    log(f"building PySPH {PYSPH_VERSION} (Cython; several minutes)")
+    t0 = time.perf_counter()
+    # no build isolation: build against the numpy/cython installed above
+    subprocess.run([*pip, "--no-build-isolation", f"pysph=={PYSPH_VERSION}"], check=True)
+    log(f"PySPH built in {time.perf_counter() - t0:.0f} s")
+    have = pysph_version(venv)
+    if not have:
+        raise RuntimeError(f"PySPH does not import from {venv} after installing")
+    return have
+
+
+# ----------------------------------------------------------------------------- runs
+def run_pysph(venv: Path, dx: float, t_end: float, threads: int, cfl: float, xsph: float, workdir: Path) -> dict:
+    env = {**os.environ, "OMP_NUM_THREADS": str(threads)}
+    cmd = [str(venv_python(venv)), str(PYSPH_SCRIPT), "--dx", repr(dx), "--t-end", repr(t_end),
+           "--cfl", repr(cfl), "--xsph", repr(xsph), "--n-damp", "0", "--quiet", "--disable-output",
+           "-d", str(workdir / "pysph_out")]
+    if threads > 1:
+        cmd.append("--openmp")
+    t0 = time.perf_counter()
+    r = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=workdir)
+    process_s = time.perf_counter() - t0
+    if r.returncode != 0:
+        raise RuntimeError(f"PySPH run failed ({r.returncode}):\n{r.stderr[-4000:]}")
+    res = json.loads([x for x in r.stdout.splitlines() if x.startswith("{")][-1])
+    res["wall_seconds"] = res["solve_seconds"]
+    res["process_seconds"] = process_s
+    return res
+
+
+def sphkit_overrides(dx: float, t_end: float, threads: int, cfl: float, out: Path) -> list[str]:
+    return [
+        f"case.dx={dx!r}", "case.column=[1.0, 2.0]", "case.tank=[4.0, 4.0]",
+        "kernel.kind=wendland_c2", "kernel.h_factor=1.3", "corrector.kind=none",
+        "density_filter.kind=none", "diffusion.kind=none",
+        "boundary.kind=dummy", "boundary.layers=auto", "boundary.clamp=true", "boundary.pressure=continuity",
+        "eos.kind=tait", "eos.gamma=7", f"eos.c0={C0!r}", "viscosity.kind=artificial", "viscosity.alpha=0.1",
+        "viscosity.beta=0.0", "integrator.kind=predictor_corrector", f"integrator.cfl={cfl!r}",
+        f"integrator.force_factor={cfl!r}", f"integrator.t_end={t_end!r}", f"output.every={t_end!r}",
+        f"output.path={out}", f"run.threads={threads}", "run.progress=false",
+    ]
+
+
+def run_sphkit(dx: float, t_end: float, threads: int, cfl: float, workdir: Path) -> dict:
+    import sphkit
+    from sphkit.analysis.metrics import front_position
+
+    out = workdir / "sphkit.nc"
+    if out.exists():
+        out.unlink()
+    env = {**os.environ, "NUMBA_NUM_THREADS": str(threads)}
+    sphkit_exe = Path(sys.executable).with_name("sphkit")
+    base = [str(sphkit_exe)] if sphkit_exe.exists() else [sys.executable, "-m", "sphkit.cli"]
+    cmd = [*base, "run", str(CONFIG), "--json", "--no-progress"]
+    for o in sphkit_overrides(dx, t_end, threads, cfl, out):
+        cmd += ["--set", o]
+    t0 = time.perf_counter()
+    r = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=workdir)
+    process_s = time.perf_counter() - t0
+    if r.returncode != 0:
+        raise RuntimeError(f"sphkit run failed ({r.returncode}):\n{r.stderr[-4000:]}")
+    res = json.loads([x for x in r.stdout.splitlines() if x.startswith("{")][-1])
+    ds = sphkit.open_run(out)
+    try:
+        res["front"] = float(front_position(ds)[-1])
+        res["t_end"] = float(ds.time.values[-1])
+    finally:
+        ds.close()
+    res["code"] = "sphkit"
+    res["process_seconds"] = process_s
+    return res
+
+
+# ----------------------------------------------------------------------------- report
+def martin_moyce_Z(t: float) -> float:
+    from sphkit.analysis.metrics import interp_reference
+    from sphkit.analysis.references import martin_moyce_front
+
+    ref = martin_moyce_front()
+    return float(interp_reference(ref[:, 0], ref[:, 1], t * math.sqrt(2.0 * G / L)))
+
+
+def summarise(runs: list[dict]) -> dict:
+    med = lambda k: statistics.median(r[k] for r in runs)  # noqa: E731
+    return {"wall_s": med("wall_seconds"), "process_s": med("process_seconds"), "steps": med("steps"),
+            "evals": med("rate_evaluations"), "front": med("front"), "particles": runs[0]["particles"],
+            "fluid": runs[0]["fluid_particles"], "t_end": runs[0]["t_end"],
+            "wall_runs": [round(r["wall_seconds"], 3) for r in runs],
+            "front_runs": [round(r["front"], 4) for r in runs]}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--dx", type=float, default=0.02, help="particle spacing [m] (0.02: 5 000 fluid particles)")
+    ap.add_argument("--t-end", type=float, default=0.45, help="physical end time [s] (0.45 s: T = t√(2g/L) ≈ 2)")
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--repeats", type=int, default=3, help="timed runs of each code, alternated")
+    ap.add_argument("--cfl", type=float, default=0.25, help="CFL number of both codes")
+    ap.add_argument("--xsph", type=float, default=0.0,
+                    help="PySPH XSPH ε (0: off, as sphkit; the example's scheme uses 0.5)")
+    ap.add_argument("--venv", type=Path, default=Path(DEFAULT_VENV), help="PySPH venv (default %(default)s)")
+    ap.add_argument("--skip-install", action="store_true", help="use the PySPH already in --venv")
+    ap.add_argument("--no-warmup", action="store_true", help="skip the untimed warm-up run of each code")
+    ap.add_argument("--json", type=Path, help="write every run and the summary here")
+    args = ap.parse_args(argv)
+
+    venv = args.venv.expanduser().resolve()
+    if args.skip_install:
+        version = pysph_version(venv)
+        if not version:
+            log(f"no importable PySPH in {venv} (drop --skip-install to install it)")
+            return 2
+    else:
+        version = install_pysph(venv)
+
+    load_before = os.getloadavg()
+    work = Path(tempfile.mkdtemp(prefix="compare_pysph_"))
+    common = dict(dx=args.dx, t_end=args.t_end, threads=args.threads, cfl=args.cfl)
+    if not args.no_warmup:
+        log("warm-up (untimed): PySPH code generation/compilation, numba cache")
+        run_pysph(venv, **{**common, "t_end": min(args.t_end, 0.005)}, xsph=args.xsph, workdir=work)
+        run_sphkit(**{**common, "t_end": min(args.t_end, 0.005)}, workdir=work)
+    runs = {"pysph": [], "sphkit": []}
+    for rep in range(args.repeats):
+        order = ["pysph", "sphkit"] if rep % 2 == 0 else ["sphkit", "pysph"]
+        for code in order:
+            if code == "pysph":
+                res = run_pysph(venv, **common, xsph=args.xsph, workdir=work)
+            else:
+                res = run_sphkit(**common, workdir=work)
+            res["load1"] = os.getloadavg()[0]
+            runs[code].append(res)
+            log(f"repeat {rep + 1}/{args.repeats} {code:6s}: {res['wall_seconds']:.2f} s stepping "
+                f"({res['process_seconds']:.2f} s process), {res['steps']} steps, front {res['front']:.4f} m")
+    load_after = os.getloadavg()
+
+    p, s = summarise(runs["pysph"]), summarise(runs["sphkit"])
+    z_ref = martin_moyce_Z(args.t_end)
+    for d in (p, s):
+        d["error_vs_mm"] = d["front"] / L - z_ref
+    ratio = p["wall_s"] / s["wall_s"]
+    per_step = (p["wall_s"] / p["steps"]) / (s["wall_s"] / s["steps"])
+    per_eval_particle = (p["wall_s"] / (p["evals"] * p["particles"])) / (s["wall_s"] / (s["evals"] * s["particles"]))
+    T = args.t_end * math.sqrt(2.0 * G / L)
+
+    rows = [
+        ("wall time, stepping [s] (median)", f"{p['wall_s']:.2f}", f"{s['wall_s']:.2f}"),
+        ("  runs", str(p["wall_runs"]), str(s["wall_runs"])),
+        ("wall time, whole process [s]", f"{p['process_s']:.2f}", f"{s['process_s']:.2f}"),
+        ("particles (fluid)", f"{p['particles']} ({p['fluid']})", f"{s['particles']} ({s['fluid']})"),
+        ("steps", f"{p['steps']:.0f}", f"{s['steps']:.0f}"),
+        ("rate evaluations", f"{p['evals']:.0f}", f"{s['evals']:.0f}"),
+        ("ms per step", f"{1e3 * p['wall_s'] / p['steps']:.3f}", f"{1e3 * s['wall_s'] / s['steps']:.3f}"),
+        ("t_end reached [s]", f"{p['t_end']:.6g}", f"{s['t_end']:.6g}"),
+        ("front x at t_end [m] (median)", f"{p['front']:.4f}", f"{s['front']:.4f}"),
+        (f"front − Martin & Moyce ({z_ref:.3f} m at T = {T:.3f})", f"{p['error_vs_mm']:+.4f}",
+         f"{s['error_vs_mm']:+.4f}"),
+    ]
+    w0 = max(len(r[0]) for r in rows)
+    w1 = max(len(r[1]) for r in rows)
+    print(f"dam break 2-D, dx = {args.dx:g} m, t_end = {args.t_end:g} s, {args.threads} thread(s), "
+          f"cfl {args.cfl:g}, {args.repeats} alternated repeats; PySPH {version} (XSPH ε = {args.xsph:g})")
+    print(f"{'':{w0}}  {'PySPH':>{w1}}  sphkit")
+    for name, a, b in rows:
+        print(f"{name:{w0}}  {a:>{w1}}  {b}")
+    print(f"wall-time ratio PySPH / sphkit (stepping, same physical time): {ratio:.2f}x")
+    print(f"per-step cost ratio: {per_step:.2f}x; per particle-evaluation: {per_eval_particle:.2f}x")
+    met = ratio >= 3.0 and abs(s["error_vs_mm"]) <= abs(p["error_vs_mm"])
+    print(f"target (sphkit >= 3x faster, front no further from Martin & Moyce): {'MET' if met else 'NOT MET'}")
+    print(f"load average 1/5/15 min: before {'/'.join(f'{x:.2f}' for x in load_before)}, "
+          f"after {'/'.join(f'{x:.2f}' for x in load_after)}; cpus {os.cpu_count()}")
+    busy = max(load_before[0], load_after[0]) + args.threads > (os.cpu_count() or 1) + 0.5
+    if busy:
+        print("WARNING: other jobs kept the CPUs busy (load average + threads > cpus): with more "
+              "runnable threads than cores every parallel region waits for descheduled threads, "
+              "so timings are noisy and multi-threaded runs can be slower than one thread")
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps({
+            "date": time.strftime("%Y-%m-%d %H:%M:%S"), "machine": platform.uname()._asdict(),
+            "cpus": os.cpu_count(), "args": {k: str(v) for k, v in vars(args).items()},
+            "pysph_version": version, "load_before": load_before, "load_after": load_after,
+            "martin_moyce_Z": z_ref, "ratio_wall": ratio, "ratio_per_step": per_step,
+            "ratio_per_particle_evaluation": per_eval_particle, "target_met": met, "busy": busy,
+            "summary": {"pysph": p, "sphkit": s}, "runs": runs}, indent=2, default=str))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

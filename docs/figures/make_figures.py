@@ -36,12 +36,11 @@ def run(config, overrides, tmp):
     return cfg, sphkit.open_run(out), summary
 
 
-def dam_break(outdir, tmp):
+def dam_break(outdir, tmp, fine=False):
     Ts = math.sqrt(2 * 9.81 / 1.0)
-    variants = {
-        "dx = 0.02, h = 1.3dx (validation test)": ["case.dx=0.02"],
-        "dx = 0.01, h = 1.3dx": ["case.dx=0.01"],
-    }
+    variants = {"dx = 0.02, h = 1.3dx (validation test)": ["case.dx=0.02"]}
+    if fine:
+        variants["dx = 0.01, h = 1.3dx"] = ["case.dx=0.01"]
     fig, ax = plt.subplots(figsize=(6, 4))
     mm = martin_moyce_front()
     ko = koshizuka_oka_front()
@@ -102,8 +101,9 @@ if __name__ == "__main__":
     ap = argparse.ArgumentParser()
     ap.add_argument("--only", default=",".join(CASES))
     ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parent)
+    ap.add_argument("--fine", action="store_true", help="also the dam break at dx = 0.01 (slow)")
     a = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         for name in a.only.split(","):
-            CASES[name](a.out, tmp)
+            CASES[name](a.out, tmp, **({"fine": a.fine} if name == "dam_break" else {}))
             print("wrote", name)

@@ -3,7 +3,7 @@
 # sums, a Shepard density re-initialisation every 30 steps and the coupled dynamic solid boundary
 # (CDSBT: a soft repulsive row on the face + dummy rows behind it). dx = 0.01 m (20 000 fluid
 # particles), to T = t √(2g/L) = 8 (L = 1 m). Validated by tests/validation/test_paper_method.py;
-# numbers in docs/validation_paper_method.md.
+# numbers in docs/validation.md.
 #
 # Every boundary parameter the validation relies on is set explicitly (the defaults of
 # coupled_dynamic are being revised).

@@ -5,7 +5,7 @@ Issue requirement: stable to T = t√(2g/L) = 8 (no NaN, fluid density within ±
 nothing lost, no fluid inside a wall), front within 20 % of Martin & Moyce up to T = 2.5.
 The front reaches the far wall (x = 4 L) at T ≈ 3, so it is only compared up to T = 2.5;
 after that only stability is checked. Config: ``configs/dam_break_paper_method.yaml``;
-measured numbers: ``docs/validation_paper_method.md``.
+measured numbers: ``docs/validation.md``.
 
 Both runs are slow (dx = 0.01 m, 25 000 particles, tens of thousands of steps): tens of minutes
 on two cores. Run with ``pytest -m slow tests/validation/test_paper_method.py``.

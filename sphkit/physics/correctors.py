@@ -173,6 +173,8 @@ class KGC(Corrector):
                 "fluid_i": "kl00 = kgc_L[0, i]\nkl01 = kgc_L[1, i]\nkl10 = kgc_L[2, i]\nkl11 = kgc_L[3, i]",
                 "fluid_grad": grad,
             },
+            branch_free=True,  # L_i ∇W is linear in ∇W: zero where the raw gradient is
+
             passes=(PassSpec(
                 name="kgc",
                 func="kgc_pass",

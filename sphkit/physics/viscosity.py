@@ -78,6 +78,8 @@ class Artificial(Viscosity):
             args=("vp",),
             params={"vp": self.params(scales.h, scales.c0)},
             code={"fluid_momentum": "pij += visc_pi(vvx * rx + vvy * ry, r2, 0.5 * (rhoi + rhoj), vp)"},
+            # Π is finite for r = 0 (r² + 0.01h² > 0) and enters only through f·x_ij
+            branch_free=True,
         )]
 
     def kinematic_viscosity(self, h, c0, dim):

@@ -41,6 +41,13 @@ _FLAGS = {f.strip() for f in _FASTMATH.split(",") if f.strip()} - {"nnan", "ninf
 JIT_FLAGS = ("parallel=True, cache=True, error_model='numpy', fastmath="
              + (repr(sorted(_FLAGS)).replace("[", "{").replace("]", "}") if _FLAGS else "False"))
 
+#: The neighbour index range of one row of 3 cells. Unsigned bounds: numba cannot prove a
+#: signed j ≥ 0 and guards every a[j] against negative (wrap-around) indices, which kept the
+#: pair loop from vectorising; with uint64 bounds the rates pass ran 1.57× faster (11.4 →
+#: 7.3 ms, 43k particles, 1 thread, benchmarks/RESULTS.md). Pair code must not mix j with
+#: signed integers in arithmetic (int64 ⊕ uint64 is float64 in numba); indexing is fine.
+J_RANGE = "range(np.uint64(cell_start[base - 1]), np.uint64(cell_start[base + 2]))"
+
 #: arguments of the rates pass every scene has; terms append theirs
 BASE_ARGS = ("pos", "vel", "rho", "p", "pr2", "mass", "tag", "cell", "cell_start", "ncx", "kp",
              "ep", "gx", "gy", "drho", "acc")
@@ -86,6 +93,11 @@ class Term:
     fields: dict = field(default_factory=dict)
     #: tags of non-fluid particles whose density the rates pass evolves by continuity
     continuity_tags: tuple[str, ...] = ()
+    #: True if this term's pair code (fluid_pair_pre … fluid_momentum) adds exactly zero, and
+    #: stays finite, for the self pair (r = 0) and for pairs beyond the support (where the
+    #: gradient factor f is 0): the rates pass may then drop the per-pair branch (see
+    #: :func:`generate`). Leave False if the code divides by r or r², or skips pairs.
+    branch_free: bool = False
 
 
 @dataclass
@@ -132,7 +144,7 @@ def {func}({", ".join(args)}):
         cx = c - cy * ncx
         for row in range(-1, 2):
             base = (cy + row) * ncx + cx
-            for j in range(cell_start[base - 1], cell_start[base + 2]):
+            for j in {J_RANGE}:
                 rx = xi - pos[0, j]
                 ry = yi - pos[1, j]
                 r2 = rx * rx + ry * ry
@@ -142,7 +154,15 @@ def {func}({", ".join(args)}):
 
 
 def generate(components: dict, dim: int, terms: list[Term]) -> PassSource:
-    """Source of ``pressure_pass``, ``rates_pass`` and the terms' passes for these components."""
+    """Source of ``pressure_pass``, ``rates_pass`` and the terms' passes for these components.
+
+    The fluid neighbour loop is *branch-free* when the kernel supplies a gradient factor
+    F(q) = (dw/dq)/q that is zero beyond the support and every term with pair code declares
+    ``branch_free``: every candidate of the 3×3 cells is then summed, the self pair and the
+    pairs beyond the support adding exactly 0 (x_ii = 0, f = 0). Without the branch LLVM
+    vectorises the whole pair body (packed sqrt and FMAs); with it only the distance test is
+    cheap. Otherwise the loop keeps the test ``0 < r² < support²``.
+    """
     if dim != 2:
         raise NotImplementedError(f"the compiled passes support dim = 2 only, got dim = {dim}")
     kernel, eos = components["kernel"], components["eos"]
@@ -182,24 +202,43 @@ def generate(components: dict, dim: int, terms: list[Term]) -> PassSource:
     unknown = set(code) - known
     if unknown:
         raise ValueError(f"unknown insertion point(s) {sorted(unknown)}; known: {sorted(known)}")
+    pair_points = ("fluid_pair_pre", "fluid_grad", "fluid_continuity", "fluid_visc_velocity",
+                   "fluid_momentum")
+    branch_free = fq is not None and all(t.branch_free for t in terms
+                                         if any(pt in t.code for pt in pair_points))
+    if branch_free:
+        pair_test = ("# branch-free: the self pair and pairs beyond the support add exactly 0\n"
+                     "if True:")
+    else:
+        pair_test = "if r2 < rs2 and r2 > 0.0:"
     grad = at("fluid_grad", 24) or _indent("gcx = gxij\ngcy = gyij\ngmx = gxij\ngmy = gyij", 24)
     visc_velocity = at("fluid_visc_velocity", 24) or _indent("vvx = vx\nvvy = vy", 24)
     wall_test = " or ".join(f"ti == {w}" for w in wall_tags) or "False"
     wall_loop = ""
+    if fq is not None:
+        # branch-free as the fluid loop: the fluid test is a select, not a branch
+        wall_pair = _indent("""
+            mf = mass[j] if tag[j] == FLUID else 0.0
+            f = mf * dw_norm * inv_h * kernel_fq(sqrt(r2) * inv_h)
+            d += f * ((vxi - vel[0, j]) * rx + (vyi - vel[1, j]) * ry)
+            """, 20)
+    else:
+        wall_pair = _indent("""
+            if r2 < rs2 and r2 > 0.0 and tag[j] == FLUID:
+                r = sqrt(r2)
+                f = dw_norm * kernel_dwdq(r * inv_h) / r
+                d += mass[j] * ((vxi - vel[0, j]) * f * rx + (vyi - vel[1, j]) * f * ry)
+            """, 20)
     if wall_tags:
         wall_loop = f'''        elif {wall_test}:
             # continuity-evolved wall particle: continuity from fluid neighbours only
             for row in range(-1, 2):
                 base = (cy + row) * ncx + cx
-                for j in range(cell_start[base - 1], cell_start[base + 2]):
+                for j in {J_RANGE}:
                     rx = xi - pos[0, j]
                     ry = yi - pos[1, j]
                     r2 = rx * rx + ry * ry
-                    if r2 < rs2 and r2 > 0.0 and tag[j] == FLUID:
-                        r = sqrt(r2)
-                        f = dw_norm * kernel_dwdq(r * inv_h) / r
-                        d += mass[j] * ((vxi - vel[0, j]) * f * rx + (vyi - vel[1, j]) * f * ry)
-'''
+{wall_pair}'''
     pass_sources = "\n".join(textwrap.dedent(ps.source) for ps in extra_passes)
     source = f'''"""Generated by sphkit.physics.wcsph; do not edit.
 components: {", ".join(f"{s}={c.kind}" for s, c in components.items())}
@@ -252,12 +291,11 @@ def rates_pass({", ".join(args)}):
         if ti == FLUID:
 {at("fluid_i", 12)}            for row in range(-1, 2):
                 base = (cy + row) * ncx + cx
-                for j in range(cell_start[base - 1], cell_start[base + 2]):
+                for j in {J_RANGE}:
                     rx = xi - pos[0, j]
                     ry = yi - pos[1, j]
                     r2 = rx * rx + ry * ry
-                    if r2 < rs2 and r2 > 0.0:
-                        r = sqrt(r2)
+{_indent(pair_test, 20)}                        r = sqrt(r2)
 {at("fluid_pair_pre", 24)}                        f = {grad_factor}
                         gxij = f * rx
                         gyij = f * ry

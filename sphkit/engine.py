@@ -21,6 +21,13 @@ from sphkit.particles import DUMMY, FLUID, LOST, TAG_NAMES
 from sphkit.scheduler import build_plan, initial_particles
 
 
+#: cells are this fraction larger than the kernel support, so that the cell list of a step's
+#: first evaluation serves its second (symplectic: particles move ½Δt·|v| ≈ 0.01 support in
+#: between). It costs (1.02)² − 1 ≈ 4 % more candidate pairs and saves a build and a
+#: reordering of every array per step (benchmarks/RESULTS.md).
+NEIGHBOUR_SKIN = 0.02
+
+
 class RunAborted(RuntimeError):
     """A guard stopped the run (NaN, density out of bounds, particles lost). Frames written
     before the stop are kept; the final state is written as the last frame."""
@@ -91,8 +98,11 @@ class Simulation:
         geo = self.plan.geometry
         self.n_fluid = int(geo.fluid.shape[1])
         self.n_total = self.particles.n
-        self.grid = CellGrid.covering(geo.domain_lo, geo.domain_hi, s.support_radius)
+        self.grid = CellGrid.covering(geo.domain_lo, geo.domain_hi, s.support_radius, skin=NEIGHBOUR_SKIN)
         self.cells = CellList(self.grid, self.n_total)
+        self._reuse_limit = 0.5 * self.grid.slack(s.support_radius)
+        self._moved_since_build = math.inf
+        self.neighbour_builds = 0
         comps = self.plan.components
         self.integrator = comps["integrator"]
         kernel = comps["kernel"]
@@ -137,15 +147,26 @@ class Simulation:
     def neighbours(self) -> None:
         """Rebuild the cell list (and reorder the particles by cell)."""
         self.lost_total += self.cells.build(self.particles)
+        self._moved_since_build = 0.0
+        self.neighbour_builds += 1
 
     def update_pressure(self) -> None:
         """p = EOS(ρ) and p/ρ² for every particle (after every reordering and before output)."""
         pa = self.particles
         self.passes.pressure_pass(pa.rho, pa.p, pa.pr2, self.params["ep"])
 
-    def evaluate(self) -> None:
-        """Neighbour build, then every compiled pass of an evaluation: fills ``drho`` and ``acc``."""
-        self.neighbours()
+    def evaluate(self, moved: float | None = None) -> None:
+        """Neighbour build, then every compiled pass of an evaluation: fills ``drho`` and ``acc``.
+
+        ``moved`` [m]: an exact bound on how far any particle moved since the previous
+        evaluation (the integrator knows it: ½Δt·max|v| after a predictor). The cell list is
+        then kept, without a rebuild or reordering, while the total since the last build is
+        below half the cell slack (:meth:`CellGrid.slack`); None = always rebuild.
+        """
+        if moved is not None and self._moved_since_build + moved < self._reuse_limit:
+            self._moved_since_build += moved
+        else:
+            self.neighbours()
         pa = self.particles
         self.update_pressure()
         for func, names in self._pre:

@@ -29,12 +29,21 @@ class CellGrid:
     ncy: int
 
     @classmethod
-    def covering(cls, lo, hi, support_radius: float) -> "CellGrid":
-        """The grid of cells ≥ ``support_radius`` [m] covering the box ``lo``–``hi`` [m]."""
-        nx = max(1, int(math.ceil((hi[0] - lo[0]) / support_radius)))
-        ny = max(1, int(math.ceil((hi[1] - lo[1]) / support_radius)))
-        size = max((hi[0] - lo[0]) / nx, (hi[1] - lo[1]) / ny, support_radius)
+    def covering(cls, lo, hi, support_radius: float, skin: float = 0.0) -> "CellGrid":
+        """The grid of cells ≥ ``support_radius`` × (1 + ``skin``) [m] covering the box
+        ``lo``–``hi`` [m]."""
+        side = support_radius * (1.0 + skin)
+        nx = max(1, int(math.ceil((hi[0] - lo[0]) / side)))
+        ny = max(1, int(math.ceil((hi[1] - lo[1]) / side)))
+        size = max((hi[0] - lo[0]) / nx, (hi[1] - lo[1]) / ny, side)
         return cls((float(lo[0]), float(lo[1])), float(size), nx + 2, ny + 2)
+
+    def slack(self, support_radius: float) -> float:
+        """Cell side minus the support radius [m]. A cell list built at positions x_b stays
+        valid for pair searches with radius ``support_radius`` while every particle has
+        moved less than slack/2 from x_b: a pair closer than the support now was closer
+        than support + slack = cell side then, so it lies in adjacent cells."""
+        return self.cell_size - support_radius
 
     @property
     def ncells(self) -> int:

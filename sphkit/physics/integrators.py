@@ -22,8 +22,10 @@ JIT = dict(cache=True, error_model="numpy", fastmath=False)
 @njit(parallel=True, **JIT)
 def predict(pos, vel, rho, pos0, vel0, rho0, acc, drho, tag, dt_half, rho_floor):
     """Save the state at the start of the step (x0, v0, ρ0), then x = x0 + ½Δt v0,
-    v = v0 + ½Δt a, ρ = ρ0 + ½Δt Dρ: the predictor of both schemes, in one loop."""
+    v = v0 + ½Δt a, ρ = ρ0 + ½Δt Dρ: the predictor of both schemes, in one loop.
+    Returns the largest displacement ½Δt |v0| [m] of a fluid particle."""
     n = rho.shape[0]
+    v2max = 0.0
     for i in prange(n):
         t = tag[i]
         x0 = pos[0, i]
@@ -42,8 +44,10 @@ def predict(pos, vel, rho, pos0, vel0, rho0, acc, drho, tag, dt_half, rho_floor)
             vel[0, i] = u0 + dt_half * acc[0, i]
             vel[1, i] = w0 + dt_half * acc[1, i]
             rho[i] = r0 + dt_half * drho[i]
+            v2max = max(v2max, u0 * u0 + w0 * w0)
         elif t == DUMMY:
             rho[i] = max(r0 + dt_half * drho[i], rho_floor)
+    return dt_half * math.sqrt(v2max)
 
 
 @njit(parallel=True, **JIT)
@@ -145,8 +149,10 @@ class Symplectic(Integrator):
     def step(self, sim, dt):
         sim.evaluate()
         s = sim.particles
-        predict(s.pos, s.vel, s.rho, s.pos0, s.vel0, s.rho00, s.acc, s.drho, s.tag, 0.5 * dt, sim.rho_floor)
-        sim.evaluate()
+        moved = predict(s.pos, s.vel, s.rho, s.pos0, s.vel0, s.rho00, s.acc, s.drho, s.tag, 0.5 * dt,
+                        sim.rho_floor)
+        # the predictor moved every particle by at most `moved`: the cell list may be kept
+        sim.evaluate(moved=moved)
         s = sim.particles
         symplectic_correct(s.pos, s.vel, s.rho, s.pos0, s.vel0, s.rho00, s.acc, s.drho, s.tag, dt, sim.rho_floor)
 

@@ -1,0 +1,69 @@
+"""The run loop's reuse of the cell list between the two evaluations of a symplectic step.
+
+The second evaluation of a step keeps the first one's cell list when the predictor moved
+every particle by less than half the cell slack (``Simulation.evaluate(moved=...)``). The
+result must be the same as with a rebuild at every evaluation (to round-off: only the order
+of the neighbour sums differs), and a displacement beyond the slack must force a rebuild.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from sphkit.config import load_config
+from sphkit.engine import Simulation
+
+CONFIG = Path(__file__).resolve().parents[1] / "configs" / "dam_break.yaml"
+DAM_BREAK = ["case.dx=0.05", "integrator.kind=symplectic", "run.progress=false", "run.threads=1"]
+
+
+def _sim(tmp_path, name):
+    return Simulation(load_config(CONFIG, DAM_BREAK + [f"output.path={tmp_path / name}"]))
+
+
+def _run_steps(sim, steps, dt):
+    for _ in range(steps):
+        sim.integrator.step(sim, dt)
+        sim.t += dt
+        sim.step_count += 1
+
+
+def test_symplectic_reuses_cell_list_and_matches_rebuild(tmp_path):
+    reuse = _sim(tmp_path, "a.nc")
+    rebuild = _sim(tmp_path, "b.nc")
+    always = rebuild.evaluate
+    rebuild.evaluate = lambda moved=None: always()  # ignore the displacement bound
+    dt = reuse.scales.dt0
+    steps = 40
+    builds0 = reuse.neighbour_builds
+    _run_steps(reuse, steps, dt)
+    _run_steps(rebuild, steps, dt)
+    # one build per step, not two
+    assert reuse.neighbour_builds - builds0 == steps
+    assert rebuild.neighbour_builds - builds0 == 2 * steps
+    for name in ("pos", "vel", "rho"):
+        a, b = reuse.particles.in_id_order(name), rebuild.particles.in_id_order(name)
+        scale = np.abs(b).max()
+        assert np.abs(a - b).max() <= 1e-9 * scale, f"{name}: max diff {np.abs(a - b).max():.3g}"
+    # the fluid has moved: the comparison is not trivial
+    moved = np.abs(reuse.particles.in_id_order("pos") - reuse.particles.in_id_order("pos0")).max()
+    assert moved > 0
+
+
+def test_displacement_beyond_half_slack_forces_rebuild(tmp_path):
+    sim = _sim(tmp_path, "c.nc")
+    limit = 0.5 * sim.grid.slack(sim.scales.support_radius)
+    assert limit > 0
+    sim.evaluate()  # a build: nothing moved since
+    n = sim.neighbour_builds
+    sim.evaluate(moved=0.4 * limit)
+    sim.evaluate(moved=0.4 * limit)
+    assert sim.neighbour_builds == n  # 0.8 of the limit in total: kept
+    sim.evaluate(moved=0.4 * limit)
+    assert sim.neighbour_builds == n + 1  # 1.2 of the limit: rebuilt
+    sim.evaluate(moved=0.4 * limit)
+    assert sim.neighbour_builds == n + 1  # the count restarts at the build
+    sim.evaluate()
+    assert sim.neighbour_builds == n + 2  # no bound given: always rebuilt

@@ -1,4 +1,5 @@
-"""The run loop's reuse of the cell list between the two evaluations of a symplectic step.
+"""The run loop: reuse of the cell list between the two evaluations of a symplectic step, and
+the domain the dam-break case gives the engine.
 
 The second evaluation of a step keeps the first one's cell list when the predictor moved
 every particle by less than half the cell slack (``Simulation.evaluate(moved=...)``). The
@@ -67,3 +68,19 @@ def test_displacement_beyond_half_slack_forces_rebuild(tmp_path):
     assert sim.neighbour_builds == n + 1  # the count restarts at the build
     sim.evaluate()
     assert sim.neighbour_builds == n + 2  # no bound given: always rebuilt
+
+
+def test_dam_break_domain_leaves_room_for_the_run_up_jet():
+    """The open top of the dam-break domain: a jet launched at the surge speed 2√(gH) rises
+    2H above the walls; the default headroom is 3H, and it is configurable."""
+    from sphkit.geometry.lattice import WallLayer
+    from sphkit.particles import DUMMY
+    from sphkit.physics.cases import DamBreak2D
+
+    layers = [WallLayer(offset=0.05, spacing=0.1, tag=DUMMY)]
+    case = DamBreak2D(dx=0.1, column=(1.0, 2.0), tank=(4.0, 3.0))
+    geo = case.build(layers)
+    assert geo.domain_hi[1] == 3.0 + 3 * 2.0
+    surge = 2.0 * (case.gravity * 2.0) ** 0.5
+    assert geo.domain_hi[1] - 3.0 > surge**2 / (2 * case.gravity)
+    assert DamBreak2D(dx=0.1, headroom=0.5).build(layers).domain_hi[1] == 3.5

@@ -72,6 +72,10 @@ class DamBreak2D(Case):
     kind: Literal["dam_break_2d"] = "dam_break_2d"
     column: tuple[Positive, Positive] = Field((1.0, 2.0), description="water column [width, height] [m]")
     tank: tuple[Positive, Positive] = Field((4.0, 3.0), description="tank inner [width, height] [m]")
+    headroom: Positive | None = Field(
+        None, description="height of open air above the tank walls that belongs to the domain [m]; "
+        "a fluid particle above it is lost. null = 3 × column height: the run-up jet at the far "
+        "wall is launched at up to the surge speed 2√(gH) and rises ≤ (2√(gH))²/2g = 2H above it")
 
     @model_validator(mode="after")
     def _column_fits(self):
@@ -98,8 +102,9 @@ class DamBreak2D(Case):
         under_column = walls[0] < self.column[0]
         wall_depth = np.where(under_column, np.clip(H - walls[1], 0.0, None), 0.0)
         margin = _margin(wall_layers, dx)
+        headroom = self.headroom if self.headroom is not None else 3.0 * H
         return CaseGeometry(fluid, walls, wall_tags, (-margin, -margin),
-                            (self.tank[0] + margin, 2.0 * self.tank[1]), fluid_depth, wall_depth)
+                            (self.tank[0] + margin, self.tank[1] + headroom), fluid_depth, wall_depth)
 
 
 class HydrostaticTank2D(Case):

@@ -7,6 +7,7 @@ engine reorders every array together by cell; ``pid`` keeps each particle's perm
 from __future__ import annotations
 
 import numpy as np
+from numba import njit, prange
 
 # Tags (int8). Walls of every boundary model are non-fluid tags; LOST marks a fluid particle
 # that left the domain: it is frozen, counted and reported, never dropped.
@@ -19,6 +20,24 @@ LOST = 5
 
 TAG_NAMES = {FLUID: "fluid", DUMMY: "dummy", REPULSIVE: "repulsive", INLET: "inlet",
              INACTIVE: "inactive", LOST: "lost"}
+
+
+@njit(parallel=True, cache=True, error_model="numpy")
+def _gather_1d(src, perm, out):
+    for k in prange(perm.shape[0]):
+        out[k] = src[perm[k]]
+
+
+def gather(src: np.ndarray, perm: np.ndarray, out: np.ndarray) -> None:
+    """out[..., k] = src[..., perm[k]], row by row, in parallel over particles.
+
+    np.take along the last axis is serial, and for (k, n) arrays 3× slower than a
+    contiguous row at a time (the reordering was 80 % of a neighbour build)."""
+    if src.ndim == 1:
+        _gather_1d(src, perm, out)
+    else:
+        for c in range(src.shape[0]):
+            _gather_1d(src[c], perm, out[c])
 
 
 class ParticleArrays:
@@ -77,7 +96,7 @@ class ParticleArrays:
             out = self._scratch.pop(key, None)
             if out is None:
                 out = np.empty_like(arr)
-            np.take(arr, perm, axis=arr.ndim - 1, out=out)
+            gather(arr, perm, out)
             self._fields[name] = out
             self._scratch[key] = arr
 

@@ -26,7 +26,7 @@ LJ = (5.0 * 9.81 * 0.5, DX)  # D = 5 g H [m2 s-2], r0 = dx [m]
 
 
 def cdsbt(cutoff_dx: float):
-    return (0.01 * 22.0**2, cutoff_dx * DX, 1.0 / (0.75 * H))
+    return (0.01 * 22.0**2, 1.0 / (cutoff_dx * DX), 1.0 / (0.75 * H))
 
 
 FORCES = {
@@ -90,7 +90,8 @@ def test_lj_force_formula():
 
 def test_cdsbt_force_formula():
     cp = cdsbt(1.5)
-    c, dd, inv = cp
+    c, inv_dd, inv = cp
+    dd = 1.0 / inv_dd
     for r in (0.2 * DX, 0.6 * DX, 0.9 * DX, 1.2 * DX):
         eta = r * inv
         f = 2 / 3 if eta <= 2 / 3 else (2 * eta - 1.5 * eta**2 if eta <= 1 else 0.5 * (2 - eta) ** 2)
@@ -254,7 +255,7 @@ def test_repulsive_strength_auto():
     lp = plan.params["ljp"]
     assert lp == pytest.approx((324.0, s.dx))
     cp = _plan(JET, "{kind: coupled_dynamic, cutoff: 1.5}").params["cdp"]
-    assert cp == pytest.approx((0.01 * 180.0**2, 1.5 * s.dx, 1.0 / (0.75 * s.h)))
+    assert cp == pytest.approx((0.01 * 180.0**2, 1.0 / (1.5 * s.dx), 1.0 / (0.75 * s.h)))
 
 
 def test_jet_impact_case():

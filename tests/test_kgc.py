@@ -138,11 +138,12 @@ def test_component_contract():
     assert not NoCorrector().active
     assert KGC().active
     k = KGC()
-    assert k.apply_to == "both" and k.min_det == 0.5
+    assert k.apply_to == "both" and k.min_det == 0.8
     plan = build_plan(load_config(CONFIG, ["output.path=x.nc"]))
     assert NoCorrector().wcsph_terms(plan.scales) == []
     (term,) = k.wcsph_terms(plan.scales)
-    assert term.arrays == {"kgc_L": (4, np.float64), "kgc_fallback": (False, np.int8)}
+    assert term.arrays == {"kgc_L": (4, np.float64), "kgc_fallback": (False, np.int8),
+                           "kgc_vol": (False, np.float64)}
     assert set(term.diagnostics) == {"kgc_fallback_count"}
     assert term.fields == {
         "kgc_fallback": ("kgc_fallback", "1", "1 where KGC fell back to the raw gradient")}
@@ -171,12 +172,17 @@ def test_plan_lists_kgc_and_none_compiles_no_kgc(capsys):
 
 
 # --- the compiled 2-D pass ------------------------------------------------------------------
-def _scene(apply_to="both", boundary=None, **case):
+def _scene(apply_to="both", boundary=None, min_det=0.5, **case):
+    # the pass-against-reference tests use min_det = 0.5 (their thresholds are stated for
+    # it); the default, 0.8, is tested by test_default_min_det_keeps_second_surface_row
+    corrector = {"kind": "kgc", "apply_to": apply_to}
+    if min_det is not None:
+        corrector["min_det"] = min_det
     data = {
         "name": "kgc_scene",
         "case": {"kind": "dam_break_2d", "dx": 0.025, "column": [0.5, 0.5], "tank": [1.0, 0.7], **case},
         "kernel": {"kind": "wendland_c2", "h_factor": 1.3},
-        "corrector": {"kind": "kgc", "apply_to": apply_to},
+        "corrector": corrector,
         "integrator": {"kind": "predictor_corrector", "t_end": 0.01},
         "output": {"every": 0.01, "path": "unused.nc"},
         "run": {"progress": False},
@@ -292,6 +298,26 @@ def test_compiled_fallback_corner_isolated_not_interior(scene):
     assert count == pa.kgc_fallback[fluid].sum() and 0 < count < 0.2 * sim.n_fluid
 
 
+def test_default_min_det_keeps_second_surface_row():
+    """min_det = 0.8 (default): on the unperturbed column the outermost free-surface row
+    falls back (relative det 0.39), the row beneath it (0.92) and the interior keep KGC."""
+    sim = _scene(min_det=None)
+    assert sim.config.corrector.min_det == 0.8
+    sim.evaluate()
+    pa = sim.particles
+    dx, R = sim.scales.dx, sim.scales.support_radius
+    col_w, col_h = sim.config.case.column
+    fluid = pa.tag == FLUID
+    away_from_right = pa.pos[0] < col_w - R
+    top = fluid & (pa.pos[1] > col_h - dx) & away_from_right & (pa.pos[0] > R)
+    second = fluid & (pa.pos[1] > col_h - 2 * dx) & (pa.pos[1] < col_h - dx) & away_from_right
+    inside = fluid & (pa.pos[1] < col_h - 2 * dx) & away_from_right
+    assert top.sum() > 5 and second.sum() > 5 and inside.sum() > 100
+    assert pa.kgc_fallback[top].all()
+    assert not pa.kgc_fallback[second].any()
+    assert not pa.kgc_fallback[inside].any()
+
+
 def _raw_and_corrected(sim, i):
     """(j, m_j, raw ∇_i W_ij, L_i ∇_i W_ij) over the neighbours of i."""
     pa = sim.particles
@@ -350,7 +376,7 @@ def test_coupled_dynamic_walls_repulsive_row_left_out():
     sim = _scene(boundary={"kind": "coupled_dynamic"})
     sim.base_pos = sim.particles.in_id_order("pos").copy()
     sim.base_rho = sim.particles.in_id_order("rho").copy()
-    assert "tag[j] != REPULSIVE" in sim.plan.pass_source.source
+    assert "kgc_vol[i] = 0.0 if (tag[i] == REPULSIVE)" in sim.plan.pass_source.source
     rng = np.random.default_rng(3)
     rho0, dx, h = sim.scales.rho0, sim.scales.dx, sim.scales.h
     _reset(sim, rng.uniform(-0.2, 0.2, (sim.n_fluid, 2)) * dx, rho=rho0)

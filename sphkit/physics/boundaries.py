@@ -59,14 +59,15 @@ def lj_force(r, lp):
     force is continuous at the cut-off, and F > 0 (repulsive) for r < r0. The integer powers
     are written as products.
     """
+    # selects instead of branches, so that the fluid pair loop it is inlined into vectorises
     r0 = lp[1]
-    if r >= r0 or r <= 0.0:
-        return 0.0
-    s = r0 / r
+    inside = r < r0 and r > 0.0
+    rs = r if inside else r0  # any r in (0, r0] keeps the unselected lane finite
+    s = r0 / rs
     s2 = s * s
     s4 = s2 * s2
     s12 = s4 * s4 * s4
-    return lp[0] * (s12 - s4) / (r * r)
+    return lp[0] * (s12 - s4) / (rs * rs) if inside else 0.0
 
 
 @njit(**JIT)
@@ -79,37 +80,34 @@ def cdsbt_force(r, cp):
         χ = 1 − r/Δd (r < Δd), 0 otherwise;
         f = 2/3 (η ≤ 2/3), 2η − 1.5η² (2/3 < η ≤ 1), 0.5 (2 − η)² (1 < η < 2), 0 (η ≥ 2).
 
-    ``cp = (0.01 c0² [m² s-2], Δd [m], 1/(0.75 h) [1/m])``. Returns F(r) [s-2] with
+    ``cp = (0.01 c0² [m² s-2], 1/Δd [1/m], 1/(0.75 h) [1/m])`` (inverses, so that the pair
+    loop does one division here, 1/r², not three: divisions and square roots are what limit
+    that loop). Returns F(r) [s-2] with
     a_i = F x_ij. f is continuous (f(2/3) = 2/3, f(1) = ½, f(2) = 0) and χ(Δd) = 0, so F is
     continuous in r and vanishes beyond min(Δd, 1.5 h).
     """
-    dd = cp[1]
-    if r >= dd or r <= 0.0:
-        return 0.0
-    chi = 1.0 - r / dd
+    # selects instead of branches, so that the fluid pair loop it is inlined into vectorises
+    chi = max(1.0 - r * cp[1], 0.0)
     eta = r * cp[2]
-    if eta <= 2.0 / 3.0:
-        f = 2.0 / 3.0
-    elif eta <= 1.0:
-        f = 2.0 * eta - 1.5 * eta * eta
-    elif eta < 2.0:
-        t = 2.0 - eta
-        f = 0.5 * t * t
-    else:
-        f = 0.0
-    return cp[0] * chi * f / (r * r)
+    t = max(2.0 - eta, 0.0)
+    f = 0.5 * t * t
+    f = 2.0 * eta - 1.5 * eta * eta if eta <= 1.0 else f
+    f = 2.0 / 3.0 if eta <= 2.0 / 3.0 else f
+    inv_r2 = 1.0 / (r * r) if r > 0.0 else 0.0
+    return cp[0] * chi * f * inv_r2
 
 
 # ----------------------------------------------------------------------------- generated code
 def _repulsive_pair(func: str, params: str) -> str:
     """``fluid_pair_pre`` snippet: a REPULSIVE neighbour adds its force and takes no part in
-    the SPH sums (``continue``)."""
+    the SPH sums (``mj = 0``: each sum term carries m_j). The force functions return 0 beyond
+    their cut-off and at r = 0, so the snippet is branch-free-safe."""
     return f"""
-if tag[j] == REPULSIVE:
-    fr = {func}(r, {params})
-    ax += fr * rx
-    ay += fr * ry
-    continue
+wall_row = tag[j] == REPULSIVE
+fr = {func}(r, {params}) if wall_row else 0.0
+ax += fr * rx
+ay += fr * ry
+mj = 0.0 if wall_row else mj
 """
 
 
@@ -260,6 +258,7 @@ class Dummy(Boundary):
                 args=("wall_vel",) if no_slip else (),
                 arrays={"wall_vel": (True, np.float64)} if no_slip else {},
                 code={"fluid_visc_velocity": _no_slip_code()} if no_slip else {},
+                branch_free=True,  # a velocity only, multiplied by m_j f x_ij
                 passes=(PassSpec("wall fields", WALL_PASS, src, args, "pre_rates",
                                  "dummy walls: " + "; ".join(what)),),
             ))
@@ -369,6 +368,7 @@ class Repulsive(Boundary):
             args=("ljp",),
             params={"ljp": lp},
             code={"fluid_pair_pre": _repulsive_pair("lj_force", "ljp")},
+            branch_free=True,
         )]
 
     def n_layers(self, support_radius, dx):
@@ -450,8 +450,8 @@ class CoupledDynamic(Boundary):
                         "interpolate: clamp interpolated pressure at 0 from below [-]")
 
     def force_params(self, scales) -> tuple[float, float, float]:
-        """``cp`` of :func:`cdsbt_force`: (0.01 c0² [m² s-2], Δd [m], 1/(0.75 h) [1/m])."""
-        return (0.01 * scales.c0 * scales.c0, float(self.cutoff) * scales.dx, 1.0 / (0.75 * scales.h))
+        """``cp`` of :func:`cdsbt_force`: (0.01 c0² [m² s-2], 1/Δd [1/m], 1/(0.75 h) [1/m])."""
+        return (0.01 * scales.c0 * scales.c0, 1.0 / (float(self.cutoff) * scales.dx), 1.0 / (0.75 * scales.h))
 
     def wcsph_terms(self, scales):
         from sphkit.physics.wcsph import PassSpec, Term, import_line
@@ -470,6 +470,7 @@ class CoupledDynamic(Boundary):
             args=("cdp",),
             params={"cdp": cp},
             code={"fluid_pair_pre": _repulsive_pair("cdsbt_force", "cdp")},
+            branch_free=True,
             passes=(PassSpec("wall fields", WALL_PASS, src, args, "pre_rates",
                              f"CDSBT {who}: p = Σ_f p_f W/Σ_f W, ρ = EOS⁻¹(p)"
                              + (", p ≥ 0" if self.clamp else "")),),

@@ -120,11 +120,17 @@ class KGC(Corrector):
     direction) or degenerate. Measured relative determinants (Wendland C2; h = 1.3·dx /
     2·dx): interior 1; outermost row of a flat free surface 0.39 / 0.34, the row beneath it
     0.92 / 0.65; convex free-surface corner 0.14 / 0.10; isolated particle 0. The default
-    ``min_det`` = 0.5 (a support about half empty) therefore falls back on the outermost
-    free-surface layer, corners, splashes and isolated particles and keeps the correction
-    everywhere else, including next to the dummy wall layers, which fill the support. In a
-    dam break (dx = 0.02 m, h = 1.3·dx, 5000 fluid particles) 147 particles fall back at t = 0
-    (the top and right surfaces of the column), 244 at 0.6 s and 509 at 1 s.
+    ``min_det`` = 0.8 falls back on the outermost free-surface layer, corners, splashes,
+    isolated particles and any support missing about a fifth of its neighbours, and keeps
+    the correction everywhere else, including the second free-surface row at h = 1.3·dx and
+    next to the dummy wall layers, which fill the support.
+
+    Why 0.8 and not 0.5: with ``min_det`` = 0.5 the paper's dam break (KGC + Shepard +
+    ``coupled_dynamic``, dx = 0.01 m) blew up where the falling free surface meets the left
+    wall: particles there, with supports truncated on one side but det M above 0.5 of the
+    lattice value, got a strongly anisotropic L_i, accelerated along the wall to 8–19 m/s
+    (free fall gives 2 m/s at that time) and reached ρ = 768 kg/m³ (−23 %) by T = 1.4. With
+    0.8 the same run stayed within 997.8…1006.1 kg/m³ to T = 2.4 (docs/validation.md).
     """
 
     kind: Literal["kgc"] = "kgc"
@@ -136,7 +142,7 @@ class KGC(Corrector):
         "'continuity' (dρ/dt only) or 'momentum' (dv/dt only); the other keeps the raw ∇W"
     )
     min_det: float = Field(
-        0.5, gt=0.0, le=1.0, description="fall back to the raw gradient (L = I) where "
+        0.8, gt=0.0, le=1.0, description="fall back to the raw gradient (L = I) where "
         "det M_i < min_det · (det M on the unperturbed lattice) [-]"
     )
 
@@ -150,7 +156,7 @@ class KGC(Corrector):
         if scales.dim != 2:
             raise NotImplementedError(f"the compiled KGC pass supports dim = 2 only, got {scales.dim}")
         pass_args = ("pos", "rho", "mass", "tag", "cell", "cell_start", "ncx", "kp", "kgc_p",
-                     "kgc_L", "kgc_fallback")
+                     "kgc_vol", "kgc_L", "kgc_fallback")
         lg = "kl00 * gxij + kl01 * gyij", "kl10 * gxij + kl11 * gyij"  # L_i ∇W
         corrected = {"continuity": f"gcx = {lg[0]}\ngcy = {lg[1]}\n",
                      "momentum": f"gmx = {lg[0]}\ngmy = {lg[1]}\n"}
@@ -168,7 +174,8 @@ class KGC(Corrector):
             description=f"KGC L_i ∇W in {where}",
             args=("kgc_L",),
             params={"kgc_p": (float(scales.dx), float(self.min_det))},
-            arrays={"kgc_L": (4, np.float64), "kgc_fallback": (False, np.int8)},
+            arrays={"kgc_L": (4, np.float64), "kgc_fallback": (False, np.int8),
+                    "kgc_vol": (False, np.float64)},
             code={
                 "fluid_i": "kl00 = kgc_L[0, i]\nkl01 = kgc_L[1, i]\nkl10 = kgc_L[2, i]\nkl11 = kgc_L[3, i]",
                 "fluid_grad": grad,
@@ -192,22 +199,24 @@ class KGC(Corrector):
 
 
 def _kgc_pass_source(args: tuple[str, ...], excluded_tags: tuple[str, ...] = ()) -> str:
-    """Source of ``kgc_pass``: the lattice reference det (serial, once per call), then the
-    ``prange`` pass ``kgc_matrix_pass`` over fluid particles (built by ``neighbour_pass``)."""
+    """Source of ``kgc_pass``: the lattice reference det (serial, once per call), the volumes
+    V_j = m_j/ρ_j (0 for ``excluded_tags``; a division per particle instead of one per pair),
+    then the ``prange`` pass ``kgc_matrix_pass`` over fluid particles (``neighbour_pass``)."""
     from sphkit.physics.wcsph import JIT_FLAGS, neighbour_pass
 
-    inner_args = tuple("kgc_det_min" if a == "kgc_p" else a for a in args)
+    inner_args = ("pos", "tag", "cell", "cell_start", "ncx", "kp", "kgc_det_min", "kgc_vol", "kgc_L",
+                  "kgc_fallback")
     i_setup = "m00 = 0.0\nm01 = 0.0\nm11 = 0.0\n"
-    skip = "".join(f" and tag[j] != {t}" for t in excluded_tags)
+    excluded = " or ".join(f"tag[i] == {t}" for t in excluded_tags) or "False"
     pair = f"""
-        if r > 0.0{skip}:
-            # M += V_j ∇_i W_ij ⊗ (x_j − x_i), ∇_i W_ij = dW/dr (x_i − x_j)/r, x_j − x_i = −(rx, ry):
-            # M = −Σ V_j (dW/dr / r) x_ij ⊗ x_ij is symmetric, so M_yx = M_xy
-            fv = mass[j] * kp[3] * kernel_dwdq(r * kp[0]) / (rho[j] * r)
-            wx = fv * rx
-            m00 -= wx * rx
-            m01 -= wx * ry
-            m11 -= fv * ry * ry
+        # M += V_j ∇_i W_ij ⊗ (x_j − x_i), ∇_i W_ij = dW/dr (x_i − x_j)/r, x_j − x_i = −(rx, ry):
+        # M = −Σ V_j (dW/dr / r) x_ij ⊗ x_ij is symmetric, so M_yx = M_xy. Branch-free: the
+        # self pair has x_ii = 0 and kernel_fq is 0 beyond the support
+        fv = kgc_vol[j] * kp[3] * kp[0] * kernel_fq(r * kp[0])
+        wx = fv * rx
+        m00 -= wx * rx
+        m01 -= wx * ry
+        m11 -= fv * ry * ry
     """
     i_final = """
         det = m00 * m11 - m01 * m01
@@ -226,7 +235,7 @@ def _kgc_pass_source(args: tuple[str, ...], excluded_tags: tuple[str, ...] = ())
             kgc_fallback[i] = 1
     """
     inner = neighbour_pass("kgc_matrix_pass", inner_args, i_setup, pair, i_final,
-                           i_filter="tag[i] == FLUID")
+                           i_filter="tag[i] == FLUID", branch_free=True)
     serial_flags = JIT_FLAGS.replace("parallel=True, ", "")
     return f'''
 @njit({serial_flags})
@@ -245,13 +254,19 @@ def kgc_lattice_moment(kp, dx):
                 m -= dx * dx * kp[3] * kernel_dwdq(r * kp[0]) / r * rx * rx
     return m
 
+@njit({JIT_FLAGS})
+def kgc_volume_pass(rho, mass, tag, kgc_vol):
+    for i in prange(rho.shape[0]):
+        kgc_vol[i] = 0.0 if ({excluded}) else mass[i] / rho[i]
+
 {inner}
 
 @njit({serial_flags})
 def kgc_pass({", ".join(args)}):
     # kgc_p = (dx [m], min_det [-]): fall back where det M_i <= min_det · m², m of the lattice
     m = kgc_lattice_moment(kp, kgc_p[0])
-    kgc_matrix_pass({", ".join(inner_args[:-3])}, kgc_p[1] * m * m, kgc_L, kgc_fallback)
+    kgc_volume_pass(rho, mass, tag, kgc_vol)
+    kgc_matrix_pass(pos, tag, cell, cell_start, ncx, kp, kgc_p[1] * m * m, kgc_vol, kgc_L, kgc_fallback)
 '''
 
 

@@ -80,6 +80,8 @@ class _DeltaSPH(Diffusion):
     code_i: ClassVar[str] = ""
     #: code computing ``dd_drho`` = Δ_ij inside the fluid-neighbour guard
     code_delta: ClassVar[str] = "dd_drho = rhoi - rhoj"
+    #: the pair code may run for every candidate of the 3×3 cells (see ``Term.branch_free``)
+    branch_free_pair: ClassVar[bool] = True
 
     @property
     def active(self) -> bool:
@@ -94,12 +96,16 @@ class _DeltaSPH(Diffusion):
 
         if not self.active:
             return []
-        pair = (self.code_delta.strip("\n") + "\n"
-                "d += diff_p[0] * (mj / rhoj) * dd_drho * (rx * gxij + ry * gyij) / r2\n")
-        code = {"fluid_continuity": "if tag[j] == FLUID:\n" + "".join(f"    {ln}\n" for ln in pair.splitlines())}
+        # x_ij·∇W_ij / r² = f (∇W_ij = f x_ij): no division, and finite for the self pair;
+        # fluid–fluid pairs only, by a select (V_j = 0 for a wall j)
+        pair = ("dd_v = mj / rhoj if tag[j] == FLUID else 0.0\n" + self.code_delta.strip("\n") + "\n"
+                "d += diff_p[0] * dd_v * dd_drho * f\n")
+        code = {"fluid_continuity": pair}
         if self.code_i:
             code["fluid_i"] = self.code_i
         return [Term(
+            # Δ_ij is 0 for the self pair (ρ_i − ρ_j = 0, x_ii = 0) and f = 0 beyond the support
+            branch_free=self.branch_free_pair,
             name=f"delta_sph_{self.kind}",
             description=f"δ-SPH density diffusion {self.label} (δ = {self.delta}, fluid–fluid pairs)",
             args=("diff_p",),
@@ -122,14 +128,17 @@ class Fourtakas(_DeltaSPH):
 
     kind: Literal["fourtakas"] = "fourtakas"
     label: ClassVar[str] = "Fourtakas, ψ = 2[(ρ_i − ρ_j) − (ρ_i^H − ρ_j^H)] x_ij/r²"
-    code_i: ClassVar[str] = "dd_pi = eos_pressure(rhoi, ep)"
+    code_i: ClassVar[str] = "dd_pi = p[i]"
+    # the central-difference branch calls the EOS twice: keep the distance test, so that it
+    # runs only for pairs inside the support
+    branch_free_pair: ClassVar[bool] = False
     # dd_h = Δp^H_ij = ρ0 g·x_ij; c²_ij = (p_i − p_j)/(ρ_i − ρ_j), or the central difference of
     # p_EOS about ρ̄_ij (step η = diff_p[2]) where ρ_i ≈ ρ_j
     code_delta: ClassVar[str] = (
         "dd_r = rhoi - rhoj\n"
         "dd_h = diff_p[1] * (gx * rx + gy * ry)\n"
         "if abs(dd_r) > diff_p[2]:\n"
-        "    dd_drho = dd_r - dd_h * dd_r / (dd_pi - eos_pressure(rhoj, ep))\n"
+        "    dd_drho = dd_r - dd_h * dd_r / (dd_pi - p[j])\n"
         "else:\n"
         "    dd_rm = 0.5 * (rhoi + rhoj)\n"
         "    dd_drho = dd_r - dd_h * (2.0 * diff_p[2]) / (eos_pressure(dd_rm + diff_p[2], ep)\n"

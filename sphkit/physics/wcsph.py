@@ -14,7 +14,8 @@ with ∇_i W_ij = (dW/dr)(r) x_ij / r, x_ij = x_i − x_j.
 
 Insertion points of the rates pass (fluid particle i, neighbour j with r < support):
   ``fluid_i``         after i's fields are loaded
-  ``fluid_pair_pre``  first thing for each neighbour (may ``continue`` to skip SPH sums)
+  ``fluid_pair_pre``  first thing for each neighbour, after ``mj = m_j``: may set ``mj = 0``
+                      to keep j out of every SPH sum (e.g. a wall row acting by a force only)
   ``fluid_grad``      after the raw gradient (gxij, gyij): may set the continuity gradient
                       (gcx, gcy) and the momentum gradient (gmx, gmy)
   ``fluid_continuity`` after d += m_j v_ij·∇W (δ-SPH diffusion adds to d)
@@ -121,13 +122,19 @@ def _indent(code: str, spaces: int) -> str:
 
 
 def neighbour_pass(func: str, args: tuple[str, ...], i_setup: str, pair: str, i_final: str,
-                   i_filter: str = "True", radius: str = "kp[1]") -> str:
+                   i_filter: str = "True", radius: str = "kp[1]", branch_free: bool = False) -> str:
     """Source of a gather-form ``prange`` pass over particles i and their neighbours j.
 
     In ``pair`` the names rx, ry (x_i − x_j), r2, r (< ``radius``), i and j are defined;
     particles for which ``i_filter`` is false are skipped. ``args`` must include pos, cell,
-    cell_start, ncx and whatever ``radius`` uses.
+    cell_start, ncx and whatever ``radius`` uses. With ``branch_free`` there is no distance
+    test: ``pair`` runs for every candidate of the 3×3 cells, the self pair (r = 0)
+    included, and must itself add zero beyond the support (e.g. through ``kernel_fq``).
     """
+    if branch_free:
+        body = _indent("r = sqrt(r2)", 16) + _indent(pair, 16)
+    else:
+        body = _indent("if r2 < rad2:\n    r = sqrt(r2)", 16) + _indent(pair, 20)
     return f'''
 @njit({JIT_FLAGS})
 def {func}({", ".join(args)}):
@@ -148,20 +155,20 @@ def {func}({", ".join(args)}):
                 rx = xi - pos[0, j]
                 ry = yi - pos[1, j]
                 r2 = rx * rx + ry * ry
-                if r2 < rad2:
-                    r = sqrt(r2)
-{_indent(pair, 20)}{_indent(i_final, 8)}'''
+{body}{_indent(i_final, 8)}'''
 
 
 def generate(components: dict, dim: int, terms: list[Term]) -> PassSource:
     """Source of ``pressure_pass``, ``rates_pass`` and the terms' passes for these components.
 
-    The fluid neighbour loop is *branch-free* when the kernel supplies a gradient factor
-    F(q) = (dw/dq)/q that is zero beyond the support and every term with pair code declares
-    ``branch_free``: every candidate of the 3×3 cells is then summed, the self pair and the
-    pairs beyond the support adding exactly 0 (x_ii = 0, f = 0). Without the branch LLVM
-    vectorises the whole pair body (packed sqrt and FMAs); with it only the distance test is
-    cheap. Otherwise the loop keeps the test ``0 < r² < support²``.
+    The gradient factor (dW/dr)/r = σ/h^(d+2)·F(q), F = (dw/dq)/q, comes from the kernel's
+    ``gradient_factor`` (division-free) or, if it has none, from a generated ``kernel_fq``
+    that divides dw/dq by q (0 at q = 0, where it multiplies x_ii = 0). Both are zero beyond
+    the support. The fluid neighbour loop is *branch-free* when every term with pair code
+    declares ``branch_free``: every candidate of the 3×3 cells is then summed, the self pair
+    and the pairs beyond the support adding exactly 0 (x_ii = 0, f = 0). Without the branch
+    LLVM vectorises the whole pair body (packed sqrt and FMAs). Otherwise the loop keeps the
+    test ``0 < r² < support²``.
     """
     if dim != 2:
         raise NotImplementedError(f"the compiled passes support dim = 2 only, got dim = {dim}")
@@ -169,9 +176,6 @@ def generate(components: dict, dim: int, terms: list[Term]) -> PassSource:
     w_name, dwdq_name = kernel.shape_names(dim)
     kmod, emod = type(kernel).__module__, type(eos).__module__
     fq = kernel.gradient_factor(dim)
-    # (dW/dr)/r: without a division by r where the kernel provides F(q) = (dw/dq)/q
-    grad_factor = "dw_norm * inv_h * kernel_fq(r * inv_h)" if fq is not None else \
-        "dw_norm * kernel_dwdq(r * inv_h) / r"
     imports = [
         import_line(kmod, w_name, "kernel_w"),
         import_line(kmod, dwdq_name, "kernel_dwdq"),
@@ -180,6 +184,16 @@ def generate(components: dict, dim: int, terms: list[Term]) -> PassSource:
     ]
     if fq is not None:
         imports.append(import_line(kmod, fq.__name__, "kernel_fq"))
+        fq_source = ""
+    else:
+        fq_source = f'''
+
+@njit(cache=True, error_model='numpy')
+def kernel_fq(q):
+    # F(q) = (dw/dq)/q of {type(kernel).__name__}, which supplies no division-free form; any
+    # finite value at q = 0 will do, since it multiplies x_ii = 0
+    return kernel_dwdq(q) / q if q > 0.0 else 0.0
+'''
     deps = {kmod, emod, "sphkit.particles", __name__}
     args = list(BASE_ARGS)
     code: dict[str, list[str]] = {}
@@ -204,8 +218,7 @@ def generate(components: dict, dim: int, terms: list[Term]) -> PassSource:
         raise ValueError(f"unknown insertion point(s) {sorted(unknown)}; known: {sorted(known)}")
     pair_points = ("fluid_pair_pre", "fluid_grad", "fluid_continuity", "fluid_visc_velocity",
                    "fluid_momentum")
-    branch_free = fq is not None and all(t.branch_free for t in terms
-                                         if any(pt in t.code for pt in pair_points))
+    branch_free = all(t.branch_free for t in terms if any(pt in t.code for pt in pair_points))
     if branch_free:
         pair_test = ("# branch-free: the self pair and pairs beyond the support add exactly 0\n"
                      "if True:")
@@ -215,20 +228,12 @@ def generate(components: dict, dim: int, terms: list[Term]) -> PassSource:
     visc_velocity = at("fluid_visc_velocity", 24) or _indent("vvx = vx\nvvy = vy", 24)
     wall_test = " or ".join(f"ti == {w}" for w in wall_tags) or "False"
     wall_loop = ""
-    if fq is not None:
-        # branch-free as the fluid loop: the fluid test is a select, not a branch
-        wall_pair = _indent("""
-            mf = mass[j] if tag[j] == FLUID else 0.0
-            f = mf * dw_norm * inv_h * kernel_fq(sqrt(r2) * inv_h)
-            d += f * ((vxi - vel[0, j]) * rx + (vyi - vel[1, j]) * ry)
-            """, 20)
-    else:
-        wall_pair = _indent("""
-            if r2 < rs2 and r2 > 0.0 and tag[j] == FLUID:
-                r = sqrt(r2)
-                f = dw_norm * kernel_dwdq(r * inv_h) / r
-                d += mass[j] * ((vxi - vel[0, j]) * f * rx + (vyi - vel[1, j]) * f * ry)
-            """, 20)
+    # branch-free as the fluid loop: the fluid test is a select, not a branch
+    wall_pair = _indent("""
+        mf = mass[j] if tag[j] == FLUID else 0.0
+        f = mf * dw_norm * inv_h * kernel_fq(sqrt(r2) * inv_h)
+        d += f * ((vxi - vel[0, j]) * rx + (vyi - vel[1, j]) * ry)
+        """, 20)
     if wall_tags:
         wall_loop = f'''        elif {wall_test}:
             # continuity-evolved wall particle: continuity from fluid neighbours only
@@ -251,7 +256,7 @@ from numba import njit, prange
 
 from sphkit.particles import FLUID, DUMMY, REPULSIVE, INLET, INACTIVE, LOST
 {chr(10).join(imports)}
-
+{fq_source}
 
 @njit({JIT_FLAGS})
 def pressure_pass(rho, p, pr2, ep):
@@ -296,12 +301,12 @@ def rates_pass({", ".join(args)}):
                     ry = yi - pos[1, j]
                     r2 = rx * rx + ry * ry
 {_indent(pair_test, 20)}                        r = sqrt(r2)
-{at("fluid_pair_pre", 24)}                        f = {grad_factor}
+                        mj = mass[j]
+{at("fluid_pair_pre", 24)}                        f = dw_norm * inv_h * kernel_fq(r * inv_h)
                         gxij = f * rx
                         gyij = f * ry
 {grad}                        vx = vxi - vel[0, j]
                         vy = vyi - vel[1, j]
-                        mj = mass[j]
                         rhoj = rho[j]
                         d += mj * (vx * gcx + vy * gcy)
 {at("fluid_continuity", 24)}{visc_velocity}                        pij = pi_r2 + pr2[j]

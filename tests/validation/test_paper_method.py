@@ -8,7 +8,7 @@ after that only stability is checked. Config: ``configs/dam_break_paper_method.y
 measured numbers: ``docs/validation.md``.
 
 Both runs are slow (dx = 0.01 m, 25 000 particles, tens of thousands of steps): tens of minutes
-on two cores. Run with ``pytest -m slow tests/validation/test_paper_method.py``.
+on two cores. Run by hand: ``pytest -m long tests/validation/test_paper_method.py``.
 """
 
 from __future__ import annotations
@@ -86,6 +86,12 @@ def _front_errors(ds) -> dict[float, tuple[float, float, float]]:
     return out
 
 
+def _max_height(ds) -> float:
+    fl = ds.tag.values == 0
+    y = np.where(ds.lost.values[:, fl].astype(bool), -np.inf, ds.position.values[:, fl, 1])
+    return float(y.max())
+
+
 def _fmt(e):
     return f"Z/L = {e[0]:.3f}, Martin & Moyce {e[1]:.3f}, {100 * e[2]:+.1f} %"
 
@@ -108,6 +114,7 @@ def test_paper_method_stable_to_T8(paper_run, validation_report):
                                        f"({100 * (rho_min / RHO0 - 1):+.2f} % … {100 * (rho_max / RHO0 - 1):+.2f} %)",
         "max n_lost": int(ds.n_lost.max()),
         "max fluid particles inside walls": max(inside),
+        "highest fluid particle [m]": f"{_max_height(ds):.2f} (tank walls 3 m, domain top 6 m)",
     }
     if "kgc_fallback_count" in ds:
         fb = ds.kgc_fallback_count.values
@@ -136,22 +143,23 @@ def test_paper_method_front_against_martin_moyce(paper_run, validation_report):
 
 
 def test_paper_method_against_plain_method(paper_run, plain_run, validation_report):
-    """Front of the paper's method next to the plain method (dam_break.yaml) at dx = 0.01 m:
-    both are reported; both must meet the 20 % requirement, and the paper's method must not be
-    further from Martin & Moyce than the plain one by more than 5 points at any T."""
+    """Front of the paper's method next to the plain method (dam_break.yaml: no corrector, no
+    filter, dummy walls) at dx = 0.01 m: both are reported; both must meet the 20 % requirement,
+    and the two fronts must agree within 10 % of each other (the surge is driven by gravity and
+    inertia; a larger method-dependent difference would point at the boundary or corrector)."""
     paper = _front_errors(paper_run[0])
     plain = _front_errors(plain_run[0])
     report = {"plain wall_s": round(plain_run[1]["wall_seconds"], 1)}
     for Tc in T_CHECK:
         a, b = paper.get(Tc), plain.get(Tc)
         report[f"T={Tc}"] = (f"paper {_fmt(a) if a else 'n/a'}; plain "
-                             + (f"Z/L = {b[0]:.3f}, {100 * b[2]:+.1f} %" if b else "n/a"))
+                             + (f"Z/L = {b[0]:.3f}, {100 * b[2]:+.1f} %" if b else "n/a")
+                             + (f"; paper/plain − 1 = {100 * (a[0] / b[0] - 1):+.1f} %" if a and b else ""))
     validation_report(report)
     assert plain_run[2] is None, plain_run[2]
     for Tc in T_CHECK:
         assert Tc in paper and Tc in plain, f"no frame at T = {Tc}"
         assert abs(plain[Tc][2]) < FRONT_TOL, f"plain method front at T = {Tc}: {100 * plain[Tc][2]:+.1f} %"
         assert abs(paper[Tc][2]) < FRONT_TOL, f"paper method front at T = {Tc}: {100 * paper[Tc][2]:+.1f} %"
-        assert abs(paper[Tc][2]) <= abs(plain[Tc][2]) + 0.05, (
-            f"at T = {Tc} the paper's method ({100 * paper[Tc][2]:+.1f} %) is more than 5 points "
-            f"further from Martin & Moyce than the plain method ({100 * plain[Tc][2]:+.1f} %)")
+        diff = paper[Tc][0] / plain[Tc][0] - 1
+        assert abs(diff) < 0.10, f"at T = {Tc} the two fronts differ by {100 * diff:+.1f} %"

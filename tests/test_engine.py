@@ -84,3 +84,38 @@ def test_dam_break_domain_leaves_room_for_the_run_up_jet():
     surge = 2.0 * (case.gravity * 2.0) ** 0.5
     assert geo.domain_hi[1] - 3.0 > surge**2 / (2 * case.gravity)
     assert DamBreak2D(dx=0.1, headroom=0.5).build(layers).domain_hi[1] == 3.5
+
+
+def test_near_wall_loop_split_matches_single_loop(tmp_path):
+    """Terms with ``pair_near_tags`` (the CDSBT and LJ wall forces) run only for fluid
+    particles with such a neighbour among their candidates; every other particle takes a
+    loop without that code. The rates must equal, bit for bit, those of one loop with the
+    code everywhere (the force is exactly 0 for other neighbours)."""
+    import dataclasses
+
+    from sphkit.codegen import load_generated
+    from sphkit.physics.wcsph import generate
+
+    for boundary in ("coupled_dynamic", "repulsive"):
+        sim = Simulation(load_config(CONFIG, DAM_BREAK + [f"output.path={tmp_path / 'n.nc'}",
+                                                           f"boundary.kind={boundary}"]))
+        assert any(t.pair_near_tags for t in sim.plan.terms)
+        assert "n_near" in sim.plan.pass_source.source
+        single_terms = [dataclasses.replace(t, pair_near_tags=()) for t in sim.plan.terms]
+        single = generate(sim.plan.components, 2, single_terms)
+        assert "n_near" not in single.source
+        module = load_generated(single.source, single.dependencies, prefix="test_split")
+        # a state where fluid presses on the walls: a few symplectic steps of the dam break
+        for _ in range(30):
+            sim.integrator.step(sim, sim.scales.dt0)
+        sim.evaluate()
+        pa = sim.particles
+        split_acc, split_drho = pa.acc.copy(), pa.drho.copy()
+        sim._call(module.rates_pass, sim.plan.pass_source.rates_args)
+        np.testing.assert_array_equal(pa.acc, split_acc)
+        np.testing.assert_array_equal(pa.drho, split_drho)
+        # the comparison covers fluid closer to a wall face than its resting distance dx/2,
+        # where the wall force acts
+        fluid = pa.tag == 0
+        near_wall = np.count_nonzero(fluid & (np.minimum(pa.pos[0], pa.pos[1]) < 0.5 * sim.scales.dx))
+        assert near_wall > 0, boundary

@@ -1,6 +1,7 @@
 """Regenerate the validation figures of docs/validation.md (needs matplotlib: pip install -e .[plot]).
 
     python docs/figures/make_figures.py [--only dam_break,hydrostatic] [--out docs/figures]
+    python docs/figures/make_figures.py --only paper_method [--paper-run P.nc --plain-run Q.nc]
 
 Each case runs from its config in configs/ (the same settings as tests/validation) and writes
 a PNG plus a JSON of the plotted numbers beside it.
@@ -95,15 +96,81 @@ def hydrostatic(outdir, tmp):
     (outdir / "hydrostatic_tank.json").write_text(json.dumps({"final": errs[-1], "wall_s": summary["wall_seconds"]}, indent=1))
 
 
-CASES = {"dam_break": dam_break, "hydrostatic": hydrostatic}
+def paper_method(outdir, tmp, paper_run=None, plain_run=None):
+    """The paper's method (configs/dam_break_paper_method.yaml, dx = 0.01, to T = 8) beside
+    the plain method at the same dx: front, fluid density range and highest fluid particle.
+    Slow (~20 min on 2 cores); ``paper_run``/``plain_run`` reuse existing netCDF files (e.g.
+    those of ``pytest -m long tests/validation/test_paper_method.py``)."""
+    Ts = math.sqrt(2 * 9.81 / 1.0)
+    if paper_run is None:
+        paper = run("configs/dam_break_paper_method.yaml", [], tmp)[1]
+    else:
+        paper = sphkit.open_run(paper_run)
+    if plain_run is None:
+        plain = run("configs/dam_break.yaml", ["case.dx=0.01", f"integrator.t_end={3.0 / Ts}",
+                                               f"output.every={0.1 / Ts}"], tmp)[1]
+    else:
+        plain = sphkit.open_run(plain_run)
+    fig, axs = plt.subplots(1, 3, figsize=(14, 4))
+    mm = martin_moyce_front()
+    axs[0].fill_between(mm[:, 0], 0.8 * mm[:, 1], 1.2 * mm[:, 1], color="0.85", label="Martin & Moyce ± 20 %")
+    axs[0].plot(mm[:, 0], mm[:, 1], "ks", mfc="none", label="Martin & Moyce 1952 (exp., n² = 2)")
+    numbers = {}
+    for label, ds in (("plain (dummy walls, no KGC/filter)", plain),
+                      ("paper: KGC + Shepard/30 + coupled dynamic", paper)):
+        T = ds.time.values * Ts
+        Z = front_position(ds)
+        axs[0].plot(T, Z, "-", label=f"sphkit dx = 0.01 m, {label}")
+        numbers[label] = {"T": T.round(3).tolist(), "Z": Z.round(4).tolist()}
+    axs[0].axvline(2.5, color="0.5", ls="--", lw=1)
+    axs[0].set_xlim(0, 3.4)
+    axs[0].set_ylim(1, 4.3)
+    axs[0].set_xlabel("T = t √(2g/L)")
+    axs[0].set_ylabel("Z = x_front / L")
+    axs[0].legend(fontsize=7)
+    axs[0].set_title("surge front")
+    T = paper.time.values * Ts
+    rho0 = 1000.0
+    axs[1].fill_between(T, 100 * (paper.density_min.values / rho0 - 1), 100 * (paper.density_max.values / rho0 - 1),
+                        color="C1", alpha=0.5, label="fluid density range, paper's method")
+    axs[1].axhline(5, color="k", ls=":", lw=1)
+    axs[1].axhline(-5, color="k", ls=":", lw=1, label="± 5 % (requirement)")
+    axs[1].set_xlabel("T")
+    axs[1].set_ylabel("ρ/ρ0 − 1 [%]")
+    axs[1].legend(fontsize=7)
+    axs[1].set_title("fluid density")
+    fl = paper.tag.values == 0
+    y = np.where(paper.lost.values[:, fl].astype(bool), -np.inf, paper.position.values[:, fl, 1])
+    axs[2].plot(T, y.max(axis=1), "C1-", label="highest fluid particle")
+    axs[2].axhline(3.0, color="k", lw=1, label="tank walls (3 m)")
+    axs[2].plot(T, paper.n_lost.values, "C3--", label="particles lost (count)")
+    axs[2].set_xlabel("T")
+    axs[2].set_ylabel("y [m] / count")
+    axs[2].legend(fontsize=7)
+    axs[2].set_title("run-up jet and losses")
+    fig.suptitle("2-D dam break, dx = 0.01 m, the paper's method to T = 8")
+    fig.tight_layout()
+    fig.savefig(outdir / "dam_break_paper_method.png", dpi=110)
+    numbers["paper density range"] = [float(paper.density_min.min()), float(paper.density_max.max())]
+    numbers["paper highest particle [m]"] = float(y.max())
+    numbers["paper max n_lost"] = int(paper.n_lost.max())
+    (outdir / "dam_break_paper_method.json").write_text(json.dumps(numbers, indent=1))
+
+
+CASES = {"dam_break": dam_break, "hydrostatic": hydrostatic, "paper_method": paper_method}
+DEFAULT = ("dam_break", "hydrostatic")  # paper_method is slow: ask for it with --only
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser()
-    ap.add_argument("--only", default=",".join(CASES))
+    ap.add_argument("--only", default=",".join(DEFAULT))
     ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parent)
     ap.add_argument("--fine", action="store_true", help="also the dam break at dx = 0.01 (slow)")
+    ap.add_argument("--paper-run", help="paper_method: an existing netCDF of dam_break_paper_method.yaml")
+    ap.add_argument("--plain-run", help="paper_method: an existing netCDF of dam_break.yaml at dx = 0.01")
     a = ap.parse_args()
+    extra = {"dam_break": {"fine": a.fine},
+             "paper_method": {"paper_run": a.paper_run, "plain_run": a.plain_run}}
     with tempfile.TemporaryDirectory() as tmp:
         for name in a.only.split(","):
-            CASES[name](a.out, tmp, **({"fine": a.fine} if name == "dam_break" else {}))
+            CASES[name](a.out, tmp, **extra.get(name, {}))
             print("wrote", name)

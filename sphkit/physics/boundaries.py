@@ -369,6 +369,7 @@ class Repulsive(Boundary):
             params={"ljp": lp},
             code={"fluid_pair_pre": _repulsive_pair("lj_force", "ljp")},
             branch_free=True,
+            pair_near_tags=("REPULSIVE",),
         )]
 
     def n_layers(self, support_radius, dx):
@@ -471,6 +472,7 @@ class CoupledDynamic(Boundary):
             params={"cdp": cp},
             code={"fluid_pair_pre": _repulsive_pair("cdsbt_force", "cdp")},
             branch_free=True,
+            pair_near_tags=("REPULSIVE",),
             passes=(PassSpec("wall fields", WALL_PASS, src, args, "pre_rates",
                              f"CDSBT {who}: p = Σ_f p_f W/Σ_f W, ρ = EOS⁻¹(p)"
                              + (", p ≥ 0" if self.clamp else "")),),

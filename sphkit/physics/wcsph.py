@@ -99,6 +99,11 @@ class Term:
     #: gradient factor f is 0): the rates pass may then drop the per-pair branch (see
     #: :func:`generate`). Leave False if the code divides by r or r², or skips pairs.
     branch_free: bool = False
+    #: tags (names in :mod:`sphkit.particles`) this term's pair code acts on, if it acts on
+    #: no other neighbours (e.g. a wall force from the REPULSIVE row): the rates pass then
+    #: runs a fluid particle's neighbour loop without that code when none of its candidates
+    #: has such a tag (most particles, away from the walls)
+    pair_near_tags: tuple[str, ...] = ()
 
 
 @dataclass
@@ -158,6 +163,51 @@ def {func}({", ".join(args)}):
 {body}{_indent(i_final, 8)}'''
 
 
+_PAIR_POINTS = ("fluid_pair_pre", "fluid_grad", "fluid_continuity", "fluid_visc_velocity",
+                "fluid_momentum")
+
+
+def _code_at(terms: list[Term], point: str, spaces: int) -> str:
+    return "".join(_indent(textwrap.dedent(t.code[point]).strip("\n"), spaces) for t in terms if point in t.code)
+
+
+def _fluid_loop(terms: list[Term], spaces: int, with_i_code: bool = True) -> str:
+    """The neighbour loop of a fluid particle i in the rates pass, with the terms' code at
+    the insertion points; branch-free when every term with pair code allows it."""
+    branch_free = all(t.branch_free for t in terms if any(pt in t.code for pt in _PAIR_POINTS))
+    if branch_free:
+        pair_test = "# branch-free: the self pair and pairs beyond the support add exactly 0\nif True:"
+    else:
+        pair_test = "if r2 < rs2 and r2 > 0.0:"
+    grad = _code_at(terms, "fluid_grad", 12) or _indent("gcx = gxij\ngcy = gyij\ngmx = gxij\ngmy = gyij", 12)
+    visc_velocity = _code_at(terms, "fluid_visc_velocity", 12) or _indent("vvx = vx\nvvy = vy", 12)
+    body = (
+        _indent("r = sqrt(r2)\nmj = mass[j]", 12)
+        + _code_at(terms, "fluid_pair_pre", 12)
+        + _indent("f = dw_norm * inv_h * kernel_fq(r * inv_h)\ngxij = f * rx\ngyij = f * ry", 12)
+        + grad
+        + _indent("vx = vxi - vel[0, j]\nvy = vyi - vel[1, j]\nrhoj = rho[j]\n"
+                  "d += mj * (vx * gcx + vy * gcy)", 12)
+        + _code_at(terms, "fluid_continuity", 12)
+        + visc_velocity
+        + _indent("pij = pi_r2 + pr2[j]", 12)
+        + _code_at(terms, "fluid_momentum", 12)
+        + _indent("ax -= mj * pij * gmx\nay -= mj * pij * gmy", 12)
+    )
+    loop = (_indent(f"""
+        for row in range(-1, 2):
+            base = (cy + row) * ncx + cx
+            for j in {J_RANGE}:
+                rx = xi - pos[0, j]
+                ry = yi - pos[1, j]
+                r2 = rx * rx + ry * ry
+        """, 0) + _indent(pair_test, 8) + body)
+    out = _indent(loop, spaces)
+    if with_i_code:
+        out = _code_at(terms, "fluid_i", spaces) + out + _code_at(terms, "fluid_final", spaces)
+    return out
+
+
 def generate(components: dict, dim: int, terms: list[Term]) -> PassSource:
     """Source of ``pressure_pass``, ``rates_pass`` and the terms' passes for these components.
 
@@ -196,36 +246,42 @@ def kernel_fq(q):
 '''
     deps = {kmod, emod, "sphkit.particles", __name__}
     args = list(BASE_ARGS)
-    code: dict[str, list[str]] = {}
     extra_passes: list[PassSpec] = []
     wall_tags: list[str] = []
+    known = {"fluid_i", "fluid_pair_pre", "fluid_grad", "fluid_continuity", "fluid_visc_velocity",
+             "fluid_momentum", "fluid_final"}
     for t in terms:
         imports += [i for i in t.imports if i not in imports]
         deps.update(t.dependencies)
         args += [a for a in t.args if a not in args]
-        for point, snippet in t.code.items():
-            code.setdefault(point, []).append(textwrap.dedent(snippet).strip("\n"))
+        unknown = set(t.code) - known
+        if unknown:
+            raise ValueError(f"term {t.name!r}: unknown insertion point(s) {sorted(unknown)}; "
+                             f"known: {sorted(known)}")
         extra_passes += t.passes
         wall_tags += [w for w in t.continuity_tags if w not in wall_tags]
-
-    def at(point: str, spaces: int) -> str:
-        return "".join(_indent(s, spaces) for s in code.get(point, []))
-
-    known = {"fluid_i", "fluid_pair_pre", "fluid_grad", "fluid_continuity", "fluid_visc_velocity",
-             "fluid_momentum", "fluid_final"}
-    unknown = set(code) - known
-    if unknown:
-        raise ValueError(f"unknown insertion point(s) {sorted(unknown)}; known: {sorted(known)}")
-    pair_points = ("fluid_pair_pre", "fluid_grad", "fluid_continuity", "fluid_visc_velocity",
-                   "fluid_momentum")
-    branch_free = all(t.branch_free for t in terms if any(pt in t.code for pt in pair_points))
-    if branch_free:
-        pair_test = ("# branch-free: the self pair and pairs beyond the support add exactly 0\n"
-                     "if True:")
-    else:
-        pair_test = "if r2 < rs2 and r2 > 0.0:"
-    grad = at("fluid_grad", 24) or _indent("gcx = gxij\ngcy = gyij\ngmx = gxij\ngmy = gyij", 24)
-    visc_velocity = at("fluid_visc_velocity", 24) or _indent("vvx = vx\nvvy = vy", 24)
+    near_tags = [w for t in terms for w in t.pair_near_tags]
+    near_tags = [w for i, w in enumerate(near_tags) if w not in near_tags[:i]]
+    fluid_loop = _fluid_loop(terms, 12)
+    if near_tags:
+        # the near-only pair code is needed only where such a neighbour is a candidate
+        far_terms = [t if not t.pair_near_tags else
+                     Term(t.name, code={k: v for k, v in t.code.items() if k not in _PAIR_POINTS})
+                     for t in terms]
+        near_test = " or ".join(f"tag[j] == {w}" for w in near_tags)
+        fluid_loop = (
+            _indent(f"""
+                n_near = 0
+                for row in range(-1, 2):
+                    base = (cy + row) * ncx + cx
+                    for j in {J_RANGE}:
+                        n_near += 1 if ({near_test}) else 0
+                if n_near > 0:
+                """, 12)
+            + _fluid_loop(terms, 16, with_i_code=False)
+            + _indent("else:", 12)
+            + _fluid_loop(far_terms, 16, with_i_code=False))
+        fluid_loop = _code_at(terms, "fluid_i", 12) + fluid_loop + _code_at(terms, "fluid_final", 12)
     wall_test = " or ".join(f"ti == {w}" for w in wall_tags) or "False"
     wall_loop = ""
     # branch-free as the fluid loop: the fluid test is a select, not a branch
@@ -294,25 +350,7 @@ def rates_pass({", ".join(args)}):
         ax = 0.0
         ay = 0.0
         if ti == FLUID:
-{at("fluid_i", 12)}            for row in range(-1, 2):
-                base = (cy + row) * ncx + cx
-                for j in {J_RANGE}:
-                    rx = xi - pos[0, j]
-                    ry = yi - pos[1, j]
-                    r2 = rx * rx + ry * ry
-{_indent(pair_test, 20)}                        r = sqrt(r2)
-                        mj = mass[j]
-{at("fluid_pair_pre", 24)}                        f = dw_norm * inv_h * kernel_fq(r * inv_h)
-                        gxij = f * rx
-                        gyij = f * ry
-{grad}                        vx = vxi - vel[0, j]
-                        vy = vyi - vel[1, j]
-                        rhoj = rho[j]
-                        d += mj * (vx * gcx + vy * gcy)
-{at("fluid_continuity", 24)}{visc_velocity}                        pij = pi_r2 + pr2[j]
-{at("fluid_momentum", 24)}                        ax -= mj * pij * gmx
-                        ay -= mj * pij * gmy
-{at("fluid_final", 12)}            acc[0, i] = ax + gx
+{fluid_loop}            acc[0, i] = ax + gx
             acc[1, i] = ay + gy
 {wall_loop}        drho[i] = d
 

@@ -96,10 +96,6 @@ def _fmt(e):
     return f"Z/L = {e[0]:.3f}, Martin & Moyce {e[1]:.3f}, {100 * e[2]:+.1f} %"
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "measured 2026-12-14 (coupled_dynamic cutoff 1.0 dx): the run-up jet at the far wall leaves "
-    "the domain (y > 6 m, twice the tank height) from T ≈ 5.6, the guard stops the run at "
-    "T = 6.66 with 201 particles lost, and fluid density reaches 808…1153 kg/m³ (−19 %/+15 %)"))
 def test_paper_method_stable_to_T8(paper_run, validation_report):
     ds, summary, aborted = paper_run
     T = ds.time.values * T_SCALE
@@ -114,7 +110,7 @@ def test_paper_method_stable_to_T8(paper_run, validation_report):
                                        f"({100 * (rho_min / RHO0 - 1):+.2f} % … {100 * (rho_max / RHO0 - 1):+.2f} %)",
         "max n_lost": int(ds.n_lost.max()),
         "max fluid particles inside walls": max(inside),
-        "highest fluid particle [m]": f"{_max_height(ds):.2f} (tank walls 3 m, domain top 6 m)",
+        "highest fluid particle [m]": f"{_max_height(ds):.2f} (tank walls 3 m, domain top 9 m)",
     }
     if "kgc_fallback_count" in ds:
         fb = ds.kgc_fallback_count.values

@@ -11,9 +11,9 @@ extends: dam_break.yaml
 name: dam_break_paper_method
 case:           {kind: dam_break_2d, dx: 0.01, column: [1.0, 2.0], tank: [4.0, 3.0]}
 kernel:         {kind: wendland_c2, h_factor: 1.3}
-corrector:      {kind: kgc, apply_to: both, min_det: 0.5}
+corrector:      {kind: kgc, apply_to: both, min_det: 0.8}
 density_filter: {kind: shepard, every: 30, include_walls: true}
-boundary:       {kind: coupled_dynamic, layers: auto, cutoff: 1.0, repulsive_spacing: 0.5,
+boundary:       {kind: coupled_dynamic, layers: auto, cutoff: 0.5, repulsive_spacing: 0.5,
                  dummy_fields: continuity, clamp: true}
 eos:            {kind: tait, gamma: 7, c0: auto, c0_factor: 10}
 viscosity:      {kind: artificial, alpha: 0.1}

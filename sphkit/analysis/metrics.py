@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from sphkit.particles import FLUID
@@ -62,8 +64,21 @@ def hydrostatic_errors(ds, frame: int, depth: float, gravity: float = 9.81, rho0
     }
 
 
-def particles_inside_walls(ds, frame: int, tank_width: float) -> int:
-    """Number of fluid particles inside the wall region (x < 0, x > tank_width or y < 0)."""
+def particles_inside_walls(ds, frame: int, tank_width: float, tank_height: float = math.inf) -> int:
+    """Number of fluid particles inside the wall region of a tank whose inner faces are
+    x = 0, x = ``tank_width`` and y = 0 [m], with side walls up to ``tank_height`` [m]:
+    y < 0, or x outside [0, tank_width] below the wall top. Fluid that went over the top of
+    an open tank's walls is not inside a wall (see :func:`particles_over_walls`)."""
     fl = _fluid(ds)
     pos = ds.position.values[frame][fl]
-    return int(np.sum((pos[:, 0] < 0) | (pos[:, 0] > tank_width) | (pos[:, 1] < 0)))
+    beside = (pos[:, 0] < 0) | (pos[:, 0] > tank_width)
+    return int(np.sum((pos[:, 1] < 0) | (beside & (pos[:, 1] < tank_height))))
+
+
+def particles_over_walls(ds, frame: int, tank_width: float, tank_height: float) -> int:
+    """Number of fluid particles outside the tank's footprint x ∈ [0, tank_width] at or above
+    the wall top ``tank_height`` [m]: fluid that overtopped the walls of an open tank."""
+    fl = _fluid(ds)
+    pos = ds.position.values[frame][fl]
+    beside = (pos[:, 0] < 0) | (pos[:, 0] > tank_width)
+    return int(np.sum(beside & (pos[:, 1] >= tank_height)))

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 import sphkit
-from sphkit.analysis.metrics import front_position, particles_inside_walls
+from sphkit.analysis.metrics import front_position, particles_inside_walls, particles_over_walls
 from sphkit.analysis.references import martin_moyce_front
 from sphkit.config import load_config
 from sphkit.engine import RunAborted, Simulation
@@ -40,6 +40,7 @@ FRONT_TOL = 0.20
 DENSITY_TOL = 0.05
 RHO0 = 1000.0
 TANK_WIDTH = 4.0
+TANK_HEIGHT = 3.0  # open tank: the run-up jet overtops the walls
 
 
 def _run(config, tmp_path_factory, name, t_end_T, overrides=()):
@@ -101,7 +102,8 @@ def test_paper_method_stable_to_T8(paper_run, validation_report):
     T = ds.time.values * T_SCALE
     rho_min = float(np.nanmin(ds.density_min.values))
     rho_max = float(np.nanmax(ds.density_max.values))
-    inside = [particles_inside_walls(ds, k, TANK_WIDTH) for k in range(ds.time.size)]
+    inside = [particles_inside_walls(ds, k, TANK_WIDTH, TANK_HEIGHT) for k in range(ds.time.size)]
+    over = [particles_over_walls(ds, k, TANK_WIDTH, TANK_HEIGHT) for k in range(ds.time.size)]
     report = {
         "reached T": f"{T[-1]:.3f}" + (f" (STOPPED: {aborted})" if aborted else ""),
         "steps": summary["steps"],
@@ -110,6 +112,7 @@ def test_paper_method_stable_to_T8(paper_run, validation_report):
                                        f"({100 * (rho_min / RHO0 - 1):+.2f} % … {100 * (rho_max / RHO0 - 1):+.2f} %)",
         "max n_lost": int(ds.n_lost.max()),
         "max fluid particles inside walls": max(inside),
+        "max fluid particles over the wall tops (outside the tank footprint, y >= 3 m)": max(over),
         "highest fluid particle [m]": f"{_max_height(ds):.2f} (tank walls 3 m, domain top 9 m)",
     }
     if "kgc_fallback_count" in ds:

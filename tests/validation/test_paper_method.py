@@ -7,7 +7,7 @@ The front reaches the far wall (x = 4 L) at T ≈ 3, so it is only compared up t
 after that only stability is checked. Config: ``configs/dam_break_paper_method.yaml``;
 measured numbers: ``docs/validation.md``.
 
-Both runs are slow (dx = 0.01 m, 25 000 particles, tens of thousands of steps): tens of minutes
+Both runs are slow (dx = 0.01 m, 25 000 particles, tens of thousands of steps): about 5 minutes
 on two cores. Run by hand: ``pytest -m long tests/validation/test_paper_method.py``.
 """
 

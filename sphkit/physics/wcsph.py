@@ -33,7 +33,8 @@ from dataclasses import dataclass, field
 
 #: Pass loops allow floating-point reassociation and contraction (FMA) and nothing else of
 #: fastmath: without 'reassoc' LLVM may not reorder the neighbour sums and so never vectorises
-#: them (measured 1.5–1.9× on the rates pass); 'nnan'/'ninf' stay off so NaN guards still work.
+#: them (3.1–3.2× on the whole dam-break run, benchmarks/RESULTS.md); 'nnan'/'ninf' stay off so
+#: NaN guards still work.
 #: Results stay deterministic for a given build and thread count.
 #: ``$SPHKIT_PASS_FASTMATH`` (comma list, default "reassoc,contract"; empty = off) overrides
 #: it, for measurements; the flags are part of the generated source, hence of its cache key.

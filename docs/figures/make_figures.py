@@ -88,6 +88,7 @@ def hydrostatic(outdir, tmp):
     axs[1].semilogy(t, [e["Linf_below_surface"] for e in errs], label="L∞ all > 3dx below surface")
     axs[1].set_xlabel("t / √(H/g)")
     axs[1].set_ylabel("pressure error / (ρ0 g H)")
+    axs[1].set_ylim(1e-4, 1)  # t = 0 (exact hydrostatic start, ~1e-14) is off the scale
     axs[1].legend(fontsize=8)
     axs[1].grid(alpha=0.3)
     fig.suptitle(f"Hydrostatic tank, {cfg.kernel.kind} h = {cfg.kernel.h_factor} dx, {cfg.boundary.kind} walls")

@@ -78,7 +78,7 @@ class _DeltaSPH(Diffusion):
     label: ClassVar[str] = ""
     #: code at ``fluid_i`` (per-particle set-up)
     code_i: ClassVar[str] = ""
-    #: code computing ``dd_drho`` = Δ_ij inside the fluid-neighbour guard
+    #: code computing ``dd_drho`` = Δ_ij for a neighbour (wall neighbours get V_j = 0 after it)
     code_delta: ClassVar[str] = "dd_drho = rhoi - rhoj"
     #: the pair code may run for every candidate of the 3×3 cells (see ``Term.branch_free``)
     branch_free_pair: ClassVar[bool] = True

@@ -101,7 +101,7 @@ def paper_method(outdir, tmp, paper_run=None, plain_run=None):
     """The paper's method (configs/dam_break_paper_method.yaml, dx = 0.01, to T = 8) beside
     the plain method at the same dx: front, fluid density range and highest fluid particle.
     Slow (~20 min on 2 cores); ``paper_run``/``plain_run`` reuse existing netCDF files (e.g.
-    those of ``pytest -m long tests/validation/test_paper_method.py``)."""
+    those of ``pytest -m slow tests/validation/test_paper_method.py``)."""
     Ts = math.sqrt(2 * 9.81 / 1.0)
     if paper_run is None:
         paper = run("configs/dam_break_paper_method.yaml", [], tmp)[1]

@@ -8,7 +8,7 @@ after that only stability is checked. Config: ``configs/dam_break_paper_method.y
 measured numbers: ``docs/validation.md``.
 
 Both runs are slow (dx = 0.01 m, 25 000 particles, tens of thousands of steps): about 5 minutes
-on two cores. Run by hand: ``pytest -m long tests/validation/test_paper_method.py``.
+on two cores, in CI's slow step (``pytest -m slow tests/validation/test_paper_method.py``).
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from sphkit.analysis.references import martin_moyce_front
 from sphkit.config import load_config
 from sphkit.engine import RunAborted, Simulation
 
-pytestmark = [pytest.mark.slow, pytest.mark.long, pytest.mark.validation]
+pytestmark = [pytest.mark.slow, pytest.mark.validation]
 
 CONFIGS = Path(__file__).parents[2] / "configs"
 PAPER = CONFIGS / "dam_break_paper_method.yaml"

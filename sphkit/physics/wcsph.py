@@ -127,6 +127,16 @@ def _indent(code: str, spaces: int) -> str:
     return textwrap.indent(code, " " * spaces) + "\n" if code else ""
 
 
+def _candidates(body: str, distances: bool = True) -> str:
+    """Source, at indentation 0, of the loop over the candidates j of particle i (the 3×3
+    cells around i's cell (cx, cy), a row of three cells at a time) with ``body`` inside;
+    with ``distances`` it first sets rx, ry (x_i − x_j) and r2."""
+    inner = "rx = xi - pos[0, j]\nry = yi - pos[1, j]\nr2 = rx * rx + ry * ry\n" if distances else ""
+    inner += textwrap.dedent(body).strip("\n")
+    return (f"for row in range(-1, 2):\n    base = (cy + row) * ncx + cx\n    for j in {J_RANGE}:\n"
+            + textwrap.indent(inner, " " * 8) + "\n")
+
+
 def neighbour_pass(func: str, args: tuple[str, ...], i_setup: str, pair: str, i_final: str,
                    i_filter: str = "True", radius: str = "kp[1]", branch_free: bool = False) -> str:
     """Source of a gather-form ``prange`` pass over particles i and their neighbours j.
@@ -137,10 +147,8 @@ def neighbour_pass(func: str, args: tuple[str, ...], i_setup: str, pair: str, i_
     test: ``pair`` runs for every candidate of the 3×3 cells, the self pair (r = 0)
     included, and must itself add zero beyond the support (e.g. through ``kernel_fq``).
     """
-    if branch_free:
-        body = _indent("r = sqrt(r2)", 16) + _indent(pair, 16)
-    else:
-        body = _indent("if r2 < rad2:\n    r = sqrt(r2)", 16) + _indent(pair, 20)
+    pair = "r = sqrt(r2)\n" + textwrap.dedent(pair).strip("\n")
+    body = pair if branch_free else "if r2 < rad2:\n" + textwrap.indent(pair, "    ")
     return f'''
 @njit({JIT_FLAGS})
 def {func}({", ".join(args)}):
@@ -155,13 +163,7 @@ def {func}({", ".join(args)}):
         yi = pos[1, i]
 {_indent(i_setup, 8)}        cy = c // ncx
         cx = c - cy * ncx
-        for row in range(-1, 2):
-            base = (cy + row) * ncx + cx
-            for j in {J_RANGE}:
-                rx = xi - pos[0, j]
-                ry = yi - pos[1, j]
-                r2 = rx * rx + ry * ry
-{body}{_indent(i_final, 8)}'''
+{_indent(_candidates(body), 8)}{_indent(i_final, 8)}'''
 
 
 _PAIR_POINTS = ("fluid_pair_pre", "fluid_grad", "fluid_continuity", "fluid_visc_velocity",
@@ -180,30 +182,21 @@ def _fluid_loop(terms: list[Term], spaces: int, with_i_code: bool = True) -> str
         pair_test = "# branch-free: the self pair and pairs beyond the support add exactly 0\nif True:"
     else:
         pair_test = "if r2 < rs2 and r2 > 0.0:"
-    grad = _code_at(terms, "fluid_grad", 12) or _indent("gcx = gxij\ngcy = gyij\ngmx = gxij\ngmy = gyij", 12)
-    visc_velocity = _code_at(terms, "fluid_visc_velocity", 12) or _indent("vvx = vx\nvvy = vy", 12)
+    grad = _code_at(terms, "fluid_grad", 0) or "gcx = gxij\ngcy = gyij\ngmx = gxij\ngmy = gyij\n"
+    visc_velocity = _code_at(terms, "fluid_visc_velocity", 0) or "vvx = vx\nvvy = vy\n"
     body = (
-        _indent("r = sqrt(r2)\nmj = mass[j]", 12)
-        + _code_at(terms, "fluid_pair_pre", 12)
-        + _indent("f = dw_norm * inv_h * kernel_fq(r * inv_h)\ngxij = f * rx\ngyij = f * ry", 12)
+        "r = sqrt(r2)\nmj = mass[j]\n"
+        + _code_at(terms, "fluid_pair_pre", 0)
+        + "f = dw_norm * inv_h * kernel_fq(r * inv_h)\ngxij = f * rx\ngyij = f * ry\n"
         + grad
-        + _indent("vx = vxi - vel[0, j]\nvy = vyi - vel[1, j]\nrhoj = rho[j]\n"
-                  "d += mj * (vx * gcx + vy * gcy)", 12)
-        + _code_at(terms, "fluid_continuity", 12)
+        + "vx = vxi - vel[0, j]\nvy = vyi - vel[1, j]\nrhoj = rho[j]\nd += mj * (vx * gcx + vy * gcy)\n"
+        + _code_at(terms, "fluid_continuity", 0)
         + visc_velocity
-        + _indent("pij = pi_r2 + pr2[j]", 12)
-        + _code_at(terms, "fluid_momentum", 12)
-        + _indent("ax -= mj * pij * gmx\nay -= mj * pij * gmy", 12)
+        + "pij = pi_r2 + pr2[j]\n"
+        + _code_at(terms, "fluid_momentum", 0)
+        + "ax -= mj * pij * gmx\nay -= mj * pij * gmy"
     )
-    loop = (_indent(f"""
-        for row in range(-1, 2):
-            base = (cy + row) * ncx + cx
-            for j in {J_RANGE}:
-                rx = xi - pos[0, j]
-                ry = yi - pos[1, j]
-                r2 = rx * rx + ry * ry
-        """, 0) + _indent(pair_test, 8) + body)
-    out = _indent(loop, spaces)
+    out = _indent(_candidates(pair_test + "\n" + textwrap.indent(body, "    ")), spaces)
     if with_i_code:
         out = _code_at(terms, "fluid_i", spaces) + out + _code_at(terms, "fluid_final", spaces)
     return out
@@ -271,14 +264,8 @@ def kernel_fq(q):
                      for t in terms]
         near_test = " or ".join(f"tag[j] == {w}" for w in near_tags)
         fluid_loop = (
-            _indent(f"""
-                n_near = 0
-                for row in range(-1, 2):
-                    base = (cy + row) * ncx + cx
-                    for j in {J_RANGE}:
-                        n_near += 1 if ({near_test}) else 0
-                if n_near > 0:
-                """, 12)
+            _indent("n_near = 0\n" + _candidates(f"n_near += 1 if ({near_test}) else 0", distances=False)
+                    + "if n_near > 0:", 12)
             + _fluid_loop(terms, 16, with_i_code=False)
             + _indent("else:", 12)
             + _fluid_loop(far_terms, 16, with_i_code=False))
@@ -286,28 +273,18 @@ def kernel_fq(q):
     wall_test = " or ".join(f"ti == {w}" for w in wall_tags) or "False"
     wall_loop = ""
     # branch-free as the fluid loop: the fluid test is a select, not a branch
-    wall_pair = _indent("""
+    wall_pair = _candidates("""
         mf = mass[j] if tag[j] == FLUID else 0.0
         f = mf * dw_norm * inv_h * kernel_fq(sqrt(r2) * inv_h)
         d += f * ((vxi - vel[0, j]) * rx + (vyi - vel[1, j]) * ry)
-        """, 24)
+        """)
     if wall_tags:
         wall_loop = f'''        elif {wall_test}:
             # continuity-evolved wall particle: continuity from fluid neighbours only; most
             # wall particles have no fluid candidate, and a count of tags is cheaper than the sum
             n_fluid = 0
-            for row in range(-1, 2):
-                base = (cy + row) * ncx + cx
-                for j in {J_RANGE}:
-                    n_fluid += 1 if tag[j] == FLUID else 0
-            if n_fluid > 0:
-                for row in range(-1, 2):
-                    base = (cy + row) * ncx + cx
-                    for j in {J_RANGE}:
-                        rx = xi - pos[0, j]
-                        ry = yi - pos[1, j]
-                        r2 = rx * rx + ry * ry
-{wall_pair}'''
+{_indent(_candidates("n_fluid += 1 if tag[j] == FLUID else 0", distances=False), 12)}            if n_fluid > 0:
+{_indent(wall_pair, 16)}'''
     pass_sources = "\n".join(textwrap.dedent(ps.source) for ps in extra_passes)
     source = f'''"""Generated by sphkit.physics.wcsph; do not edit.
 components: {", ".join(f"{s}={c.kind}" for s, c in components.items())}

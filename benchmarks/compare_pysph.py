@@ -97,6 +97,16 @@ def install_pysph(venv: Path) -> str:
 
 
 # ----------------------------------------------------------------------------- runs
+def _run_json(cmd: list[str], env: dict, workdir: Path, what: str) -> tuple[dict, float]:
+    """Run ``cmd``; (its last JSON line on stdout, process wall seconds)."""
+    t0 = time.perf_counter()
+    r = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=workdir)
+    process_s = time.perf_counter() - t0
+    if r.returncode != 0:
+        raise RuntimeError(f"{what} run failed ({r.returncode}):\n{r.stderr[-4000:]}")
+    return json.loads([x for x in r.stdout.splitlines() if x.startswith("{")][-1]), process_s
+
+
 def run_pysph(venv: Path, dx: float, t_end: float, threads: int, cfl: float, xsph: float, workdir: Path) -> dict:
     env = {**os.environ, "OMP_NUM_THREADS": str(threads)}
     cmd = [str(venv_python(venv)), str(PYSPH_SCRIPT), "--dx", repr(dx), "--t-end", repr(t_end),
@@ -104,12 +114,7 @@ def run_pysph(venv: Path, dx: float, t_end: float, threads: int, cfl: float, xsp
            "-d", str(workdir / "pysph_out")]
     if threads > 1:
         cmd.append("--openmp")
-    t0 = time.perf_counter()
-    r = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=workdir)
-    process_s = time.perf_counter() - t0
-    if r.returncode != 0:
-        raise RuntimeError(f"PySPH run failed ({r.returncode}):\n{r.stderr[-4000:]}")
-    res = json.loads([x for x in r.stdout.splitlines() if x.startswith("{")][-1])
+    res, process_s = _run_json(cmd, env, workdir, "PySPH")
     res["wall_seconds"] = res["solve_seconds"]
     res["process_seconds"] = process_s
     return res
@@ -141,12 +146,7 @@ def run_sphkit(dx: float, t_end: float, threads: int, cfl: float, workdir: Path)
     cmd = [*base, "run", str(CONFIG), "--json", "--no-progress"]
     for o in sphkit_overrides(dx, t_end, threads, cfl, out):
         cmd += ["--set", o]
-    t0 = time.perf_counter()
-    r = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=workdir)
-    process_s = time.perf_counter() - t0
-    if r.returncode != 0:
-        raise RuntimeError(f"sphkit run failed ({r.returncode}):\n{r.stderr[-4000:]}")
-    res = json.loads([x for x in r.stdout.splitlines() if x.startswith("{")][-1])
+    res, process_s = _run_json(cmd, env, workdir, "sphkit")
     ds = sphkit.open_run(out)
     try:
         res["front"] = float(front_position(ds)[-1])

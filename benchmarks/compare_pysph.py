@@ -14,6 +14,21 @@ the same problem:
     physical end time, the same thread count (OMP_NUM_THREADS + --openmp; NUMBA_NUM_THREADS +
     run.threads).
 
+sphkit runs in two schemes, both against the same PySPH runs:
+
+    ``pysph``    PySPH's WCSPHScheme equations: c̄_ij = ½(c_i + c_j) of the local sound speeds
+                 in Π_ij (viscosity.sound_speed = local) and the Hughes–Graham wall clamp as
+                 PySPH applies it, p_w = p(max(ρ_w, ρ0)) with ρ_w itself unclamped
+                 (boundary.clamp_at = pressure). Its rates equal PySPH's to ≈ 1e-12 (relative)
+                 on the same particle state (benchmarks/RESULTS.md).
+    ``default``  sphkit's defaults: c̄ = c0, wall density kept ≥ ρ0 (DualSPHysics).
+
+The target (≥ 3× faster, front no further from Martin & Moyce) is judged on the ``pysph``
+scheme, the same problem solved the same way; the default scheme's front is printed beside it.
+Left alone: the Δt rule (PySPH: cfl·h / max_ij(c0 + |h v_ij·x_ij|/r²); sphkit: cfl·h/(c0 +
+|v|max)), which gives sphkit ≈ 3 % more steps; and PySPH's predictor moves particles with the
+previous step's half-step velocity (sphkit: v_n), a difference below 0.1 mm in the front.
+
 The codes are alternated (repeat r: PySPH first when r is even, sphkit first when odd), each
 run in a fresh process, after one untimed warm-up of each (PySPH compiles its generated
 extension into ~/.pysph, numba fills its cache). Wall time is that of the time-stepping loop
@@ -120,8 +135,16 @@ def run_pysph(venv: Path, dx: float, t_end: float, threads: int, cfl: float, xsp
     return res
 
 
-def sphkit_overrides(dx: float, t_end: float, threads: int, cfl: float, out: Path) -> list[str]:
-    return [
+#: sphkit settings per scheme (see the module docstring)
+SCHEMES = {
+    "pysph": ["viscosity.sound_speed=local", "boundary.clamp_at=pressure"],
+    "default": ["viscosity.sound_speed=reference", "boundary.clamp_at=state"],
+}
+
+
+def sphkit_overrides(dx: float, t_end: float, threads: int, cfl: float, out: Path,
+                     scheme: str = "pysph") -> list[str]:
+    return SCHEMES[scheme] + [
         f"case.dx={dx!r}", "case.column=[1.0, 2.0]", "case.tank=[4.0, 4.0]",
         "kernel.kind=wendland_c2", "kernel.h_factor=1.3", "corrector.kind=none",
         "density_filter.kind=none", "diffusion.kind=none",
@@ -133,18 +156,19 @@ def sphkit_overrides(dx: float, t_end: float, threads: int, cfl: float, out: Pat
     ]
 
 
-def run_sphkit(dx: float, t_end: float, threads: int, cfl: float, workdir: Path) -> dict:
+def run_sphkit(dx: float, t_end: float, threads: int, cfl: float, workdir: Path,
+               scheme: str = "pysph") -> dict:
     import sphkit
     from sphkit.analysis.metrics import front_position
 
-    out = workdir / "sphkit.nc"
+    out = workdir / f"sphkit_{scheme}.nc"
     if out.exists():
         out.unlink()
     env = {**os.environ, "NUMBA_NUM_THREADS": str(threads)}
     sphkit_exe = Path(sys.executable).with_name("sphkit")
     base = [str(sphkit_exe)] if sphkit_exe.exists() else [sys.executable, "-m", "sphkit.cli"]
     cmd = [*base, "run", str(CONFIG), "--json", "--no-progress"]
-    for o in sphkit_overrides(dx, t_end, threads, cfl, out):
+    for o in sphkit_overrides(dx, t_end, threads, cfl, out, scheme):
         cmd += ["--set", o]
     res, process_s = _run_json(cmd, env, workdir, "sphkit")
     ds = sphkit.open_run(out)
@@ -153,7 +177,7 @@ def run_sphkit(dx: float, t_end: float, threads: int, cfl: float, workdir: Path)
         res["t_end"] = float(ds.time.values[-1])
     finally:
         ds.close()
-    res["code"] = "sphkit"
+    res["code"] = f"sphkit_{scheme}"
     res["process_seconds"] = process_s
     return res
 
@@ -206,54 +230,71 @@ def main(argv=None) -> int:
     if not args.no_warmup:
         log("warm-up (untimed): PySPH code generation/compilation, numba cache")
         run_pysph(venv, **{**common, "t_end": min(args.t_end, 0.005)}, xsph=args.xsph, workdir=work)
-        run_sphkit(**{**common, "t_end": min(args.t_end, 0.005)}, workdir=work)
-    runs = {"pysph": [], "sphkit": []}
+        for scheme in SCHEMES:
+            run_sphkit(**{**common, "t_end": min(args.t_end, 0.005)}, workdir=work, scheme=scheme)
+    codes = ["pysph", *(f"sphkit_{k}" for k in SCHEMES)]
+    runs = {c: [] for c in codes}
     for rep in range(args.repeats):
-        order = ["pysph", "sphkit"] if rep % 2 == 0 else ["sphkit", "pysph"]
+        order = codes[rep % len(codes):] + codes[:rep % len(codes)]  # rotate who goes first
         for code in order:
             if code == "pysph":
                 res = run_pysph(venv, **common, xsph=args.xsph, workdir=work)
             else:
-                res = run_sphkit(**common, workdir=work)
+                res = run_sphkit(**common, workdir=work, scheme=code.removeprefix("sphkit_"))
             res["load1"] = os.getloadavg()[0]
             runs[code].append(res)
-            log(f"repeat {rep + 1}/{args.repeats} {code:6s}: {res['wall_seconds']:.2f} s stepping "
+            log(f"repeat {rep + 1}/{args.repeats} {code:14s}: {res['wall_seconds']:.2f} s stepping "
                 f"({res['process_seconds']:.2f} s process), {res['steps']} steps, front {res['front']:.4f} m")
     load_after = os.getloadavg()
 
-    p, s = summarise(runs["pysph"]), summarise(runs["sphkit"])
+    summ = {c: summarise(runs[c]) for c in codes}
     z_ref = martin_moyce_Z(args.t_end)
-    for d in (p, s):
+    for d in summ.values():
         d["error_vs_mm"] = d["front"] / L - z_ref
-    ratio = p["wall_s"] / s["wall_s"]
-    per_step = (p["wall_s"] / p["steps"]) / (s["wall_s"] / s["steps"])
-    per_eval_particle = (p["wall_s"] / (p["evals"] * p["particles"])) / (s["wall_s"] / (s["evals"] * s["particles"]))
+    p = summ["pysph"]
+    for c in codes[1:]:
+        s = summ[c]
+        s["ratio_wall"] = p["wall_s"] / s["wall_s"]
+        s["ratio_per_step"] = (p["wall_s"] / p["steps"]) / (s["wall_s"] / s["steps"])
+        s["ratio_per_particle_evaluation"] = ((p["wall_s"] / (p["evals"] * p["particles"]))
+                                              / (s["wall_s"] / (s["evals"] * s["particles"])))
+        s["front_minus_pysph"] = s["front"] - p["front"]
     T = args.t_end * math.sqrt(2.0 * G / L)
 
+    def row(name, fmt):
+        return (name, *(fmt(summ[c]) for c in codes))
+
     rows = [
-        ("wall time, stepping [s] (median)", f"{p['wall_s']:.2f}", f"{s['wall_s']:.2f}"),
-        ("  runs", str(p["wall_runs"]), str(s["wall_runs"])),
-        ("wall time, whole process [s]", f"{p['process_s']:.2f}", f"{s['process_s']:.2f}"),
-        ("particles (fluid)", f"{p['particles']} ({p['fluid']})", f"{s['particles']} ({s['fluid']})"),
-        ("steps", f"{p['steps']:.0f}", f"{s['steps']:.0f}"),
-        ("rate evaluations", f"{p['evals']:.0f}", f"{s['evals']:.0f}"),
-        ("ms per step", f"{1e3 * p['wall_s'] / p['steps']:.3f}", f"{1e3 * s['wall_s'] / s['steps']:.3f}"),
-        ("t_end reached [s]", f"{p['t_end']:.6g}", f"{s['t_end']:.6g}"),
-        ("front x at t_end [m] (median)", f"{p['front']:.4f}", f"{s['front']:.4f}"),
-        (f"front − Martin & Moyce ({z_ref:.3f} m at T = {T:.3f})", f"{p['error_vs_mm']:+.4f}",
-         f"{s['error_vs_mm']:+.4f}"),
+        row("wall time, stepping [s] (median)", lambda d: f"{d['wall_s']:.2f}"),
+        row("  runs", lambda d: str(d["wall_runs"])),
+        row("wall time, whole process [s]", lambda d: f"{d['process_s']:.2f}"),
+        row("particles (fluid)", lambda d: f"{d['particles']} ({d['fluid']})"),
+        row("steps", lambda d: f"{d['steps']:.0f}"),
+        row("rate evaluations", lambda d: f"{d['evals']:.0f}"),
+        row("ms per step", lambda d: f"{1e3 * d['wall_s'] / d['steps']:.3f}"),
+        row("t_end reached [s]", lambda d: f"{d['t_end']:.6g}"),
+        row("front x at t_end [m] (median)", lambda d: f"{d['front']:.4f}"),
+        row(f"front − Martin & Moyce ({z_ref:.3f} m at T = {T:.3f})", lambda d: f"{d['error_vs_mm']:+.4f}"),
+        row("front − PySPH's [m]", lambda d: f"{d.get('front_minus_pysph', 0.0):+.4f}"),
+        row("wall-time ratio PySPH / this", lambda d: f"{d.get('ratio_wall', 1.0):.2f}x"),
+        row("per-step cost ratio", lambda d: f"{d.get('ratio_per_step', 1.0):.2f}x"),
+        row("per particle-evaluation ratio", lambda d: f"{d.get('ratio_per_particle_evaluation', 1.0):.2f}x"),
     ]
-    w0 = max(len(r[0]) for r in rows)
-    w1 = max(len(r[1]) for r in rows)
+    heads = ["PySPH", "sphkit (PySPH's scheme)", "sphkit (defaults)"]
+    widths = [max(len(r[k]) for r in rows) for k in range(len(heads) + 1)]
+    widths[1:] = [max(w, len(h)) for w, h in zip(widths[1:], heads)]
     print(f"dam break 2-D, dx = {args.dx:g} m, t_end = {args.t_end:g} s, {args.threads} thread(s), "
           f"cfl {args.cfl:g}, {args.repeats} alternated repeats; PySPH {version} (XSPH ε = {args.xsph:g})")
-    print(f"{'':{w0}}  {'PySPH':>{w1}}  sphkit")
-    for name, a, b in rows:
-        print(f"{name:{w0}}  {a:>{w1}}  {b}")
-    print(f"wall-time ratio PySPH / sphkit (stepping, same physical time): {ratio:.2f}x")
-    print(f"per-step cost ratio: {per_step:.2f}x; per particle-evaluation: {per_eval_particle:.2f}x")
-    met = ratio >= 3.0 and abs(s["error_vs_mm"]) <= abs(p["error_vs_mm"])
-    print(f"target (sphkit >= 3x faster, front no further from Martin & Moyce): {'MET' if met else 'NOT MET'}")
+    print(f"{'':{widths[0]}}  " + "  ".join(f"{h:>{w}}" for h, w in zip(heads, widths[1:])))
+    for r in rows:
+        print(f"{r[0]:{widths[0]}}  " + "  ".join(f"{x:>{w}}" for x, w in zip(r[1:], widths[1:])))
+    s = summ["sphkit_pysph"]
+    met = s["ratio_wall"] >= 3.0 and abs(s["error_vs_mm"]) <= abs(p["error_vs_mm"]) + 1e-9
+    print(f"target on PySPH's scheme (sphkit >= 3x faster, front no further from Martin & Moyce): "
+          f"{'MET' if met else 'NOT MET'} ({s['ratio_wall']:.2f}x, front {s['front_minus_pysph'] * 1e3:+.1f} mm "
+          "vs PySPH's)")
+    d = summ["sphkit_default"]
+    print(f"sphkit defaults: {d['ratio_wall']:.2f}x, front {d['front_minus_pysph'] * 1e3:+.1f} mm vs PySPH's")
     print(f"load average 1/5/15 min: before {'/'.join(f'{x:.2f}' for x in load_before)}, "
           f"after {'/'.join(f'{x:.2f}' for x in load_after)}; cpus {os.cpu_count()}")
     busy = max(load_before[0], load_after[0]) + args.threads > (os.cpu_count() or 1) + 0.5
@@ -267,9 +308,8 @@ def main(argv=None) -> int:
             "date": time.strftime("%Y-%m-%d %H:%M:%S"), "machine": platform.uname()._asdict(),
             "cpus": os.cpu_count(), "args": {k: str(v) for k, v in vars(args).items()},
             "pysph_version": version, "load_before": load_before, "load_after": load_after,
-            "martin_moyce_Z": z_ref, "ratio_wall": ratio, "ratio_per_step": per_step,
-            "ratio_per_particle_evaluation": per_eval_particle, "target_met": met, "busy": busy,
-            "summary": {"pysph": p, "sphkit": s}, "runs": runs}, indent=2, default=str))
+            "martin_moyce_Z": z_ref, "target_met": met, "busy": busy,
+            "summary": summ, "runs": runs}, indent=2, default=str))
     return 0
 
 

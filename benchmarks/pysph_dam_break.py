@@ -2,7 +2,8 @@
 
 Based on PySPH 1.0b2 ``pysph/examples/dam_break_2d.py`` (WCSPHScheme with solid particles,
 WendlandQuintic = Wendland C2 in 2-D, PECIntegrator + WCSPHStep, TaitEOS γ = 7,
-c0 = 10√(2g·2), α = 0.1, Hughes–Graham wall density clamp ρ_w ≥ ρ0), with what that example
+c0 = 10√(2g·2), α = 0.1, Hughes–Graham wall clamp: TaitEOSHGCorrection evaluates the wall
+pressure from max(ρ_w, ρ0), the integrated ρ_w stays unclamped), with what that example
 does not do consistently fixed, so that the run is the same problem as sphkit's:
 
 * mass = ρ0 dx² and h = hdx·dx from ``--dx`` (the example sets both from its module-level

@@ -117,7 +117,7 @@ class Simulation:
                           if x.when == "periodic"]
         self._term_diagnostics = {k: v for t in self.plan.terms for k, v in t.diagnostics.items()}
         self._term_fields = {k: v for t in self.plan.terms for k, v in t.fields.items()}
-        self.rho_floor = s.rho0 if getattr(comps["boundary"], "clamp", False) else -np.inf
+        self.rho_floor = comps["boundary"].wall_density_floor(s.rho0)
         for name in ("pos0", "vel0"):
             self.particles.zeros(name, vector=True)
         self.particles.zeros("rho00")
@@ -153,7 +153,7 @@ class Simulation:
     def update_pressure(self) -> None:
         """p = EOS(ρ) and p/ρ² for every particle (after every reordering and before output)."""
         pa = self.particles
-        self.passes.pressure_pass(pa.rho, pa.p, pa.pr2, self.params["ep"])
+        self.passes.pressure_pass(pa.rho, pa.p, pa.pr2, pa.tag, self.params["ep"])
 
     def evaluate(self, moved: float | None = None) -> None:
         """Neighbour build, then every compiled pass of an evaluation: fills ``drho`` and ``acc``.

@@ -116,7 +116,7 @@ def build_plan(config) -> Plan:
            f"adaptive dt (cfl {integ.cfl}, force {integ.force_factor}"
            + (f", viscous {integ.viscous_factor}" if nu > 0 else "") + ")"),
     ))
-    if getattr(boundary, "clamp", False):
+    if boundary.wall_density_floor(eos.rho0) > -math.inf:
         stages.append(("wall clamp", "wall density kept ≥ ρ0 after each update"))
     stages += [(ps.name, f"after every {ps.every} steps (fresh neighbour build + pressure): {ps.description}")
                for ps in pass_source.extra_passes if ps.when == "periodic"]

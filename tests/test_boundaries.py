@@ -371,3 +371,45 @@ def test_repulsive_row_pushes_approaching_fluid_away(boundary):
         expect += force(r, lp) * (xi - xj)
     assert expect[1] > 0.0
     np.testing.assert_allclose(pa.acc[:, i], expect, rtol=1e-9, atol=1e-9 * abs(expect[1]))
+
+
+# ----------------------------------------------------------------------------- wall clamp
+def _dry_wall_index(pa, support):
+    """A DUMMY particle without fluid within the support (so that Dρ = 0 there)."""
+    fl = pa.pos[:, pa.tag == FLUID]
+    for i in np.flatnonzero(pa.tag == DUMMY):
+        if np.min(np.hypot(fl[0] - pa.pos[0, i], fl[1] - pa.pos[1, i])) > 1.5 * support:
+            return int(pa.pid[i])
+    raise AssertionError("no dry wall particle")
+
+
+@pytest.mark.parametrize("clamp_at", ["state", "pressure"])
+def test_wall_clamp_state_or_pressure(clamp_at):
+    """``state``: a wall density below ρ0 is raised to ρ0 by the next update. ``pressure``: it
+    stays (Dρ = 0 on a dry wall) and only the pressure is clamped, p = p(max(ρ, ρ0)) = 0."""
+    sim = _sim(HYDROSTATIC, f"boundary={{kind: dummy, clamp_at: {clamp_at}}}")
+    pa, s = sim.particles, sim.scales
+    k = _dry_wall_index(pa, s.support_radius)
+    pa.rho[pa.pid == k] = 0.9 * s.rho0
+    sim.integrator.step(sim, 1e-5)
+    sim.update_pressure()
+    pa = sim.particles
+    i = int(np.flatnonzero(pa.pid == k)[0])
+    wall = pa.tag == DUMMY
+    text = sim.plan.describe()
+    if clamp_at == "state":
+        assert pa.rho[i] == s.rho0 and pa.rho[wall].min() >= s.rho0
+        assert "wall clamp" in text and "Hughes" not in text
+    else:
+        assert pa.rho[i] == pytest.approx(0.9 * s.rho0, rel=1e-15)
+        assert pa.p[i] == 0.0 and pa.p[wall].min() >= 0.0
+        assert "wall clamp" not in text and "Hughes & Graham" in text
+
+
+def test_clamp_at_pressure_needs_continuity_walls():
+    from sphkit.config import ConfigError
+
+    with pytest.raises(ConfigError, match="clamp_at"):
+        load_config(HYDROSTATIC, ["boundary={kind: dummy, pressure: adami, clamp_at: pressure}"])
+    with pytest.raises(ConfigError, match="boundary.clamp_at"):
+        load_config(HYDROSTATIC, ["boundary.clamp_at=density"])

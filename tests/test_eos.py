@@ -161,3 +161,23 @@ def test_nonpositive_c0_is_rejected(c0):
 
     with pytest.raises(ValidationError):
         Tait(c0=c0)
+
+
+@pytest.mark.parametrize("eos", EOSES)
+@settings(deadline=None, max_examples=100)
+@given(ratio=st.floats(0.8, 1.3), c0=st.floats(1.0, 200.0))
+def test_local_sound_speed_is_sqrt_dp_drho(eos, ratio, c0):
+    """c(ρ)² = dp/dρ (central difference of the jitted pressure), c(ρ0) = c0."""
+    rho = ratio * eos.rho0
+    d = 1e-6 * rho
+    slope = (float(eos.pressure(rho + d, c0)) - float(eos.pressure(rho - d, c0))) / (2 * d)
+    c = float(eos.local_sound_speed(rho, c0))
+    assert c * c == pytest.approx(slope, rel=1e-6)
+    assert float(eos.local_sound_speed(eos.rho0, c0)) == pytest.approx(c0, rel=1e-15)
+
+
+def test_tait_sound_speed_exponent_is_int_for_odd_gamma():
+    """(γ − 1)/2 is passed as an int where integral (γ = 7: a cube, no pow call)."""
+    assert Tait(gamma=7).params(C0)[4] == 3 and type(Tait(gamma=7).params(C0)[4]) is int
+    assert Tait(gamma=8).params(C0)[4] == 3.5
+    assert type(Tait(gamma=7.5).params(C0)[4]) is float

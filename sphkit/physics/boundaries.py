@@ -34,7 +34,7 @@ from typing import Annotated, ClassVar, Literal
 
 import numpy as np
 from numba import njit
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from sphkit.config.base import Component
 from sphkit.geometry.lattice import WallLayer, dummy_layers
@@ -180,6 +180,11 @@ class Boundary(Component):
         """The :class:`~sphkit.geometry.lattice.WallLayer` list a case turns into particles."""
         raise NotImplementedError
 
+    def wall_density_floor(self, rho0: float) -> float:
+        """Lower bound [kg m-3] the integrators keep on the density of continuity-evolved wall
+        particles (tag DUMMY) after every update; −∞ = none."""
+        return -math.inf
+
 
 def _auto_layers(layers, support_radius: float, dx: float) -> int:
     # lattice rows at (k + ½)dx, k = 0 … n−1, reach (n − ½)dx behind the face: n = ⌈support/dx⌉
@@ -207,9 +212,21 @@ class Dummy(Boundary):
       continuity.
 
     Wall particles enter the fluid's continuity and momentum sums like fluid particles.
-    ``clamp`` keeps walls from attracting fluid: with ``continuity`` ρ_wall ≥ ρ0 after each
-    update (DualSPHysics ``ComputeSymplecticCorr``); with ``adami`` p_w ≥ 0 (without clamp,
-    p_w ≥ p(ρ0/2) so that the inverse EOS stays defined).
+    ``clamp`` keeps walls from attracting fluid: with ``continuity`` by ``clamp_at``; with
+    ``adami`` p_w ≥ 0 (without clamp, p_w ≥ p(ρ0/2) so that the inverse EOS stays defined).
+
+    ``clamp_at`` (``continuity`` with ``clamp`` only):
+
+    * ``state`` (default): ρ_wall ← max(ρ_wall, ρ0) after every integrator update (DualSPHysics
+      ``ComputeSymplecticCorr``, "to prevent absorption of fluid particles by boundaries").
+    * ``pressure``: the wall density evolves unclamped and its pressure is p(max(ρ_wall, ρ0)),
+      the Hughes & Graham (2010) J. Hydraul. Res. 48:105 correction as PySPH 1.0b2
+      applies it (``TaitEOSHGCorrection`` clamps the density it evaluates, and its
+      ``WCSPHStep`` corrector starts again from the unclamped density of the step's start). A
+      wall that fluid has pulled on (Dρ < 0) then stays below ρ0 and must be compressed back
+      before it pushes: measured in the 2-D dam break at dx = 0.02 m, wall densities fall to
+      783 kg m-3 by t = 0.45 s and the surge front is 10 mm behind the ``state`` run's
+      (``benchmarks/RESULTS.md``, PySPH comparison). Offered to reproduce PySPH's scheme.
 
     ``velocity`` (the wall velocity seen by the viscous term only):
 
@@ -225,8 +242,13 @@ class Dummy(Boundary):
         "auto", description="layers of wall particles behind each face [-]; 'auto' fills the "
         "kernel support: ceil(support radius / dx)"
     )
-    clamp: bool = Field(True, description="continuity: clamp wall density at ρ0 from below; "
-                        "adami: clamp wall pressure at 0 from below [-]")
+    clamp: bool = Field(True, description="continuity: clamp wall density at ρ0 from below "
+                        "(see clamp_at); adami: clamp wall pressure at 0 from below [-]")
+    clamp_at: Literal["state", "pressure"] = Field(
+        "state", description="continuity with clamp: 'state' = keep the wall density ≥ ρ0 after "
+        "every update (DualSPHysics); 'pressure' = the density evolves unclamped, its pressure "
+        "is p(max(ρ, ρ0)) (Hughes & Graham 2010 as in PySPH's TaitEOSHGCorrection)"
+    )
     pressure: Literal["continuity", "adami"] = Field(
         "continuity", description="how wall pressure is obtained: 'continuity' = EOS of the "
         "wall density evolved by the continuity equation (DBC, Crespo et al. 2007); 'adami' = "
@@ -236,6 +258,19 @@ class Dummy(Boundary):
         "free_slip", description="wall velocity in the viscous term: 'free_slip' = the wall's "
         "own velocity; 'no_slip' = Adami et al. (2012) ghost velocity 2 v_wall − ṽ_fluid"
     )
+
+    @model_validator(mode="after")
+    def _clamp_at_needs_continuity(self):
+        if self.clamp_at == "pressure" and self.pressure != "continuity":
+            raise ValueError(f"clamp_at = 'pressure' applies to pressure: continuity only, got "
+                             f"pressure: {self.pressure!r} (adami walls clamp their pressure "
+                             "with clamp: true); allowed with adami: clamp_at: state")
+        return self
+
+    def wall_density_floor(self, rho0):
+        if self.clamp and self.pressure == "continuity" and self.clamp_at == "state":
+            return rho0
+        return -math.inf
 
     def wcsph_terms(self, scales):
         from sphkit.physics.wcsph import PassSpec, Term
@@ -263,7 +298,14 @@ class Dummy(Boundary):
                                  "dummy walls: " + "; ".join(what)),),
             ))
         if not adami:
-            terms.append(Term(name="dummy_walls", continuity_tags=("DUMMY",)))
+            pressure_clamp = self.clamp and self.clamp_at == "pressure"
+            terms.append(Term(
+                name="dummy_walls", continuity_tags=("DUMMY",),
+                code={"pressure_rho": "rhoe = max(rhoe, ep[0]) if tag[i] == DUMMY else rhoe"}
+                if pressure_clamp else {},
+                pressure_description="walls: p = p(max(ρ, ρ0)), ρ unclamped (Hughes & Graham 2010)"
+                if pressure_clamp else "",
+            ))
         return terms
 
     def n_layers(self, support_radius, dx):
@@ -449,6 +491,9 @@ class CoupledDynamic(Boundary):
         "ρ = EOS⁻¹(p)")
     clamp: bool = Field(True, description="continuity: clamp dummy density at ρ0 from below; "
                         "interpolate: clamp interpolated pressure at 0 from below [-]")
+
+    def wall_density_floor(self, rho0):
+        return rho0 if self.clamp and self.dummy_fields == "continuity" else -math.inf
 
     def force_params(self, scales) -> tuple[float, float, float]:
         """``cp`` of :func:`cdsbt_force`: (0.01 c0² [m² s-2], 1/Δd [1/m], 1/(0.75 h) [1/m])."""

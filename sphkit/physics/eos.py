@@ -40,9 +40,11 @@ class EquationOfState(Component):
     def params(self, c0: float) -> tuple:
         raise NotImplementedError
 
-    #: names of the jitted ``pressure(rho, ep)`` and ``density(p, ep)`` in this module
+    #: names of the jitted ``pressure(rho, ep)``, ``density(p, ep)`` and
+    #: ``sound_speed(rho, ep)`` (c = √(dp/dρ) [m s-1]; "" if the equation has none) in this module
     pressure_name: ClassVar[str] = ""
     density_name: ClassVar[str] = ""
+    sound_speed_name: ClassVar[str] = ""
 
     def pressure(self, rho, c0: float):
         """p(ρ) [Pa] for a scalar or array ρ [kg m-3] (Python-side helper)."""
@@ -60,6 +62,16 @@ class EquationOfState(Component):
         ep = self.params(c0)
         return np.vectorize(lambda x: f(x, ep), otypes=[float])(p)
 
+    def local_sound_speed(self, rho, c0: float):
+        """c(ρ) = √(dp/dρ) [m s-1] for a scalar or array ρ [kg m-3] (Python-side helper)."""
+        import numpy as np
+
+        if not self.sound_speed_name:
+            raise NotImplementedError(f"eos kind {self.kind!r} defines no local sound speed")
+        f = globals()[self.sound_speed_name]
+        ep = self.params(c0)
+        return np.vectorize(lambda r: f(r, ep), otypes=[float])(rho)
+
 
 @njit(**JIT)
 def tait_pressure(rho, ep):
@@ -72,6 +84,13 @@ def tait_density(p, ep):
     return ep[0] * (p / ep[1] + 1.0) ** (1.0 / ep[2])
 
 
+@njit(**JIT)
+def tait_sound_speed(rho, ep):
+    # c² = dp/dρ = c0² (ρ/ρ0)^(γ−1) (Monaghan 1994 JCP 110:399 §4); ep[4] = (γ − 1)/2 is an
+    # integer for odd integral γ (γ = 7: a cube, no pow call)
+    return ep[3] * (rho / ep[0]) ** ep[4]
+
+
 class Tait(EquationOfState):
     """Tait (Cole) equation p = B[(ρ/ρ0)^γ − 1], B = ρ0 c0²/γ (Monaghan 1994, JCP 110:399,
     eq. 4.2; Batchelor 1967)."""
@@ -80,10 +99,16 @@ class Tait(EquationOfState):
     gamma: float = Field(7.0, ge=1.0, le=15.0, description="polytropic exponent γ [-]")
     pressure_name: ClassVar[str] = "tait_pressure"
     density_name: ClassVar[str] = "tait_density"
+    sound_speed_name: ClassVar[str] = "tait_sound_speed"
 
     def params(self, c0):
-        g = int(self.gamma) if float(self.gamma).is_integer() else float(self.gamma)
-        return (float(self.rho0), float(self.rho0) * c0 * c0 / float(self.gamma), g, float(c0))
+        """``(ρ0, B, γ, c0, (γ − 1)/2)``; exponents are ints where integral (see module doc)."""
+        def exponent(x: float):
+            return int(x) if float(x).is_integer() else float(x)
+
+        g = float(self.gamma)
+        return (float(self.rho0), float(self.rho0) * c0 * c0 / g, exponent(g), float(c0),
+                exponent(0.5 * (g - 1.0)))
 
 
 @njit(**JIT)
@@ -97,12 +122,19 @@ def linear_density(p, ep):
     return ep[0] + p / ep[1]
 
 
+@njit(**JIT)
+def linear_sound_speed(rho, ep):
+    # dp/dρ = c0² for every ρ
+    return ep[2]
+
+
 class Linear(EquationOfState):
     """Linear (γ = 1) equation p = c0²(ρ − ρ0), e.g. Morris, Fox & Zhu (1997) JCP 136:214."""
 
     kind: Literal["linear"] = "linear"
     pressure_name: ClassVar[str] = "linear_pressure"
     density_name: ClassVar[str] = "linear_density"
+    sound_speed_name: ClassVar[str] = "linear_sound_speed"
 
     def params(self, c0):
         return (float(self.rho0), float(c0) * float(c0), float(c0))

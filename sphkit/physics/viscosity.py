@@ -50,12 +50,31 @@ def artificial_pi(vdotr, r2, rhobar, vp):
     return vr * (vp[1] * vr - vp[0] * den) / (den * den * rhobar)
 
 
+@njit(**JIT)
+def artificial_pi_local(vdotr, r2, rhobar, cbar, vp):
+    # as artificial_pi with c̄_ij = ½(c_i + c_j) of the local sound speeds (Monaghan 1992 eq. 4.2
+    # as written; PySPH MomentumEquation); vp = (α, β, h, 0.01 h²)
+    vr = vp[2] * min(vdotr, 0.0)
+    den = r2 + vp[3]
+    return vr * (vp[1] * vr - vp[0] * cbar * den) / (den * den * rhobar)
+
+
 class Artificial(Viscosity):
-    """Monaghan artificial viscosity Π_ij (Monaghan 1992, eq. 4.2) with c̄_ij = c0."""
+    """Monaghan artificial viscosity Π_ij (Monaghan 1992, eq. 4.2).
+
+    ``sound_speed``: c̄_ij = c0 (``reference``, default: one multiply less per pair, and
+    the same as the local mean to within (ρ/ρ0)^((γ−1)/2) − 1, 1.5 % at 2 m depth with
+    c0 = 10√(gH)), or ½(c_i + c_j) with c = √(dp/dρ) of each particle's density (``local``,
+    as Monaghan writes it and PySPH's ``MomentumEquation`` computes it; needs an equation of
+    state that defines c(ρ)).
+    """
 
     kind: Literal["artificial"] = "artificial"
     alpha: float = Field(0.1, ge=0.0, le=10.0, description="linear coefficient α [-]")
     beta: float = Field(0.0, ge=0.0, le=10.0, description="quadratic coefficient β [-]")
+    sound_speed: Literal["reference", "local"] = Field(
+        "reference", description="c̄_ij in Π_ij: 'reference' = c0; 'local' = ½(c_i + c_j), "
+        "c = √(dp/dρ) of the particle's density [-]")
     pair_name: ClassVar[str] = "artificial_pi"
 
     @property
@@ -63,21 +82,30 @@ class Artificial(Viscosity):
         return self.alpha > 0.0 or self.beta > 0.0
 
     def params(self, h, c0):
-        return (float(self.alpha) * c0, float(self.beta), float(h), 0.01 * h * h)
+        c = c0 if self.sound_speed == "reference" else 1.0
+        return (float(self.alpha) * c, float(self.beta), float(h), 0.01 * h * h)
 
     def wcsph_terms(self, scales):
         from sphkit.physics.wcsph import Term, import_line
 
         if not self.active:
             return []
+        local = self.sound_speed == "local"
+        if local:
+            code = {"fluid_i": "visc_ci = eos_sound_speed(rhoi, ep)",
+                    "fluid_momentum": "pij += visc_pi(vvx * rx + vvy * ry, r2, 0.5 * (rhoi + rhoj), "
+                                      "0.5 * (visc_ci + eos_sound_speed(rhoj, ep)), vp)"}
+        else:
+            code = {"fluid_momentum": "pij += visc_pi(vvx * rx + vvy * ry, r2, 0.5 * (rhoi + rhoj), vp)"}
         return [Term(
             name="artificial_viscosity",
-            description=f"artificial viscosity Π_ij (α = {self.alpha}, β = {self.beta})",
-            imports=(import_line(__name__, self.pair_name, "visc_pi"),),
+            description=f"artificial viscosity Π_ij (α = {self.alpha}, β = {self.beta}, "
+                        f"c̄ = {'½(c_i + c_j)' if local else 'c0'})",
+            imports=(import_line(__name__, "artificial_pi_local" if local else self.pair_name, "visc_pi"),),
             dependencies=(__name__,),
             args=("vp",),
             params={"vp": self.params(scales.h, scales.c0)},
-            code={"fluid_momentum": "pij += visc_pi(vvx * rx + vvy * ry, r2, 0.5 * (rhoi + rhoj), vp)"},
+            code=code,
             # Π is finite for r = 0 (r² + 0.01h² > 0) and enters only through f·x_ij
             branch_free=True,
         )]

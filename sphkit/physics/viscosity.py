@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import ClassVar, Literal
 
+import numpy as np
 from numba import njit
 from pydantic import Field
 
@@ -59,6 +60,14 @@ def artificial_pi_local(vdotr, r2, rhobar, cbar, vp):
     return vr * (vp[1] * vr - vp[0] * cbar * den) / (den * den * rhobar)
 
 
+_SOUND_SPEED_PASS = '''
+@njit(parallel=True, cache=True, error_model='numpy')
+def sound_speed_pass(rho, cs, ep):
+    for i in prange(rho.shape[0]):
+        cs[i] = eos_sound_speed(rho[i], ep)
+'''
+
+
 class Artificial(Viscosity):
     """Monaghan artificial viscosity Π_ij (Monaghan 1992, eq. 4.2).
 
@@ -86,15 +95,22 @@ class Artificial(Viscosity):
         return (float(self.alpha) * c, float(self.beta), float(h), 0.01 * h * h)
 
     def wcsph_terms(self, scales):
-        from sphkit.physics.wcsph import Term, import_line
+        from sphkit.physics.wcsph import PassSpec, Term, import_line
 
         if not self.active:
             return []
         local = self.sound_speed == "local"
+        passes, arrays, args = (), {}, ("vp",)
         if local:
-            code = {"fluid_i": "visc_ci = eos_sound_speed(rhoi, ep)",
+            # c(ρ) once per particle in its own pass: evaluated per pair, the power's loop
+            # (numba's integer pow) kept the pair loop from vectorising (2.5× the step time)
+            passes = (PassSpec("sound speed", "sound_speed_pass", _SOUND_SPEED_PASS, ("rho", "cs", "ep"),
+                               "pre_rates", "c_i = √(dp/dρ)(ρ_i) for the viscosity's c̄_ij"),)
+            arrays = {"cs": (False, np.float64)}
+            args = ("vp", "cs")
+            code = {"fluid_i": "visc_ci = cs[i]",
                     "fluid_momentum": "pij += visc_pi(vvx * rx + vvy * ry, r2, 0.5 * (rhoi + rhoj), "
-                                      "0.5 * (visc_ci + eos_sound_speed(rhoj, ep)), vp)"}
+                                      "0.5 * (visc_ci + cs[j]), vp)"}
         else:
             code = {"fluid_momentum": "pij += visc_pi(vvx * rx + vvy * ry, r2, 0.5 * (rhoi + rhoj), vp)"}
         return [Term(
@@ -103,7 +119,9 @@ class Artificial(Viscosity):
                         f"c̄ = {'½(c_i + c_j)' if local else 'c0'})",
             imports=(import_line(__name__, "artificial_pi_local" if local else self.pair_name, "visc_pi"),),
             dependencies=(__name__,),
-            args=("vp",),
+            args=args,
+            arrays=arrays,
+            passes=passes,
             params={"vp": self.params(scales.h, scales.c0)},
             code=code,
             # Π is finite for r = 0 (r² + 0.01h² > 0) and enters only through f·x_ij

@@ -122,11 +122,14 @@ def _run_json(cmd: list[str], env: dict, workdir: Path, what: str) -> tuple[dict
     return json.loads([x for x in r.stdout.splitlines() if x.startswith("{")][-1]), process_s
 
 
-def run_pysph(venv: Path, dx: float, t_end: float, threads: int, cfl: float, xsph: float, workdir: Path) -> dict:
+def run_pysph(venv: Path, dx: float, t_end: float, threads: int, cfl: float, xsph: float, workdir: Path,
+              dump_state: Path | None = None) -> dict:
     env = {**os.environ, "OMP_NUM_THREADS": str(threads)}
     cmd = [str(venv_python(venv)), str(PYSPH_SCRIPT), "--dx", repr(dx), "--t-end", repr(t_end),
            "--cfl", repr(cfl), "--xsph", repr(xsph), "--n-damp", "0", "--quiet", "--disable-output",
            "-d", str(workdir / "pysph_out")]
+    if dump_state is not None:
+        cmd += ["--dump-state", str(dump_state)]
     if threads > 1:
         cmd.append("--openmp")
     res, process_s = _run_json(cmd, env, workdir, "PySPH")
@@ -182,6 +185,49 @@ def run_sphkit(dx: float, t_end: float, threads: int, cfl: float, workdir: Path,
     return res
 
 
+def rates_parity(venv: Path, dx: float, t: float, cfl: float, workdir: Path, scheme: str = "pysph") -> dict:
+    """Run PySPH to ``t``, then evaluate sphkit's compiled rates (``scheme``) on PySPH's final
+    state (positions, velocities, fluid and wall densities) and compare them with PySPH's rates
+    at that state. Returns the largest difference of each rate relative to its largest value."""
+    import numpy as np
+
+    from sphkit.config.loading import load_config
+    from sphkit.engine import Simulation
+    from sphkit.particles import DUMMY, FLUID
+
+    path = workdir / "pysph_state.npz"
+    run_pysph(venv, dx, t, 1, cfl, 0.0, workdir, dump_state=path)
+    d = np.load(path)
+    cfg = load_config(CONFIG, sphkit_overrides(dx, t, 1, cfl, workdir / "unused.nc", scheme))
+    sim = Simulation(cfg)
+    pa = sim.particles
+    fl = np.flatnonzero(pa.tag == FLUID)
+    wall = np.flatnonzero(pa.tag == DUMMY)
+    if fl.size != d["fluid_x"].size or wall.size != d["boundary_x"].size:
+        raise RuntimeError("particle counts differ between the codes")
+    # fluid: any order (sphkit's pid k ↔ PySPH's fluid index k); walls: matched by position
+    pa.pos[0, fl], pa.pos[1, fl] = d["fluid_x"], d["fluid_y"]
+    pa.vel[0, fl], pa.vel[1, fl] = d["fluid_u"], d["fluid_v"]
+    pa.rho[fl] = d["fluid_rho"]
+    key = lambda x, y: np.lexsort((np.round(x / dx, 6), np.round(y / dx, 6)))  # noqa: E731
+    ks, kp = key(pa.pos[0, wall], pa.pos[1, wall]), key(d["boundary_x"], d["boundary_y"])
+    gap = max(np.abs(pa.pos[0, wall][ks] - d["boundary_x"][kp]).max(),
+              np.abs(pa.pos[1, wall][ks] - d["boundary_y"][kp]).max())
+    if gap > 1e-9 * dx:
+        raise RuntimeError(f"wall particles differ between the codes (by up to {gap:.3g} m)")
+    pa.rho[wall[ks]] = d["boundary_rho"][kp]
+    fluid_pid, wall_pid = pa.pid[fl].copy(), pa.pid[wall[ks]].copy()
+    sim.evaluate()
+    pa = sim.particles  # evaluate() reorders by cell
+    at = np.empty(pa.n, dtype=np.int64)
+    at[pa.pid] = np.arange(pa.n)
+    fi, wi = at[fluid_pid], at[wall_pid]
+    pairs = {"ax": (pa.acc[0, fi], d["fluid_au"]), "ay": (pa.acc[1, fi], d["fluid_av"]),
+             "drho_fluid": (pa.drho[fi], d["fluid_arho"]), "drho_wall": (pa.drho[wi], d["boundary_arho"][kp])}
+    return {"t": float(d["t"]), "scheme": scheme, **{
+        k: float(np.abs(a - b).max() / max(np.abs(b).max(), 1e-300)) for k, (a, b) in pairs.items()}}
+
+
 # ----------------------------------------------------------------------------- report
 def martin_moyce_Z(t: float) -> float:
     from sphkit.analysis.metrics import interp_reference
@@ -213,6 +259,9 @@ def main(argv=None) -> int:
     ap.add_argument("--skip-install", action="store_true", help="use the PySPH already in --venv")
     ap.add_argument("--no-warmup", action="store_true", help="skip the untimed warm-up run of each code")
     ap.add_argument("--json", type=Path, help="write every run and the summary here")
+    ap.add_argument("--parity-time", type=float, default=0.3,
+                    help="also compare the rates themselves on PySPH's state at this time [s] "
+                         "(0: skip)")
     args = ap.parse_args(argv)
 
     venv = args.venv.expanduser().resolve()
@@ -295,9 +344,19 @@ def main(argv=None) -> int:
           "vs PySPH's)")
     d = summ["sphkit_default"]
     print(f"sphkit defaults: {d['ratio_wall']:.2f}x, front {d['front_minus_pysph'] * 1e3:+.1f} mm vs PySPH's")
+    parity = []
+    if args.parity_time > 0:
+        log(f"rates on PySPH's state at t = {args.parity_time:g} s")
+        for scheme in SCHEMES:
+            parity.append(rates_parity(venv, args.dx, args.parity_time, args.cfl, work, scheme))
+        for r in parity:
+            print(f"rates on PySPH's state at t = {r['t']:g} s, sphkit scheme {r['scheme']!r}: "
+                  "max |sphkit − PySPH| / max |PySPH|: "
+                  + ", ".join(f"{k} {r[k]:.1e}" for k in ("ax", "ay", "drho_fluid", "drho_wall")))
     print(f"load average 1/5/15 min: before {'/'.join(f'{x:.2f}' for x in load_before)}, "
           f"after {'/'.join(f'{x:.2f}' for x in load_after)}; cpus {os.cpu_count()}")
-    busy = max(load_before[0], load_after[0]) + args.threads > (os.cpu_count() or 1) + 0.5
+    # the load before the runs: afterwards it includes this script's own threads
+    busy = load_before[0] + args.threads > (os.cpu_count() or 1) + 0.5
     if busy:
         print("WARNING: other jobs kept the CPUs busy (load average + threads > cpus): with more "
               "runnable threads than cores every parallel region waits for descheduled threads, "
@@ -308,7 +367,7 @@ def main(argv=None) -> int:
             "date": time.strftime("%Y-%m-%d %H:%M:%S"), "machine": platform.uname()._asdict(),
             "cpus": os.cpu_count(), "args": {k: str(v) for k, v in vars(args).items()},
             "pysph_version": version, "load_before": load_before, "load_after": load_after,
-            "martin_moyce_Z": z_ref, "target_met": met, "busy": busy,
+            "martin_moyce_Z": z_ref, "target_met": met, "busy": busy, "rates_parity": parity,
             "summary": summ, "runs": runs}, indent=2, default=str))
     return 0
 

@@ -21,6 +21,9 @@ does not do consistently fixed, so that the run is the same problem as sphkit's:
   (``--n-damp 0``), landing exactly on ``--t-end``. A fixed step: ``--timestep DT
   --no-adaptive-timestep``.
 
+``--dump-state PATH`` saves the final state and the rates evaluated at it (``.npz``), which
+``compare_pysph.py`` feeds to sphkit's compiled passes to compare the rates themselves.
+
 At the end it prints one JSON line on stdout (everything else PySPH prints goes to stderr):
 front position (x of the rightmost fluid particle with y < 3dx), steps, particle counts,
 set-up and solve wall seconds. OpenMP: ``--openmp`` with OMP_NUM_THREADS.
@@ -100,6 +103,9 @@ class DamBreak2D(Application):
         group.add_argument("--xsph", type=float, default=0.0, help="XSPH epsilon (example: 0.5; sphkit: none)")
         group.add_argument("--uniform-density", action="store_true",
                            help="start at ρ = ρ0 (the example) instead of hydrostatic (sphkit)")
+        group.add_argument("--dump-state", default="", dest="dump_state",
+                           help="after the run, evaluate the rates once more at the final state "
+                                "and save state and rates (.npz) here, for a rates comparison")
 
     def consume_user_options(self):
         o = self.options
@@ -159,6 +165,13 @@ def main(argv=None):
         t0 = time.perf_counter()
         app.solve()
         solve_s = time.perf_counter() - t0
+    if app.options.dump_state:
+        with redirect_stdout(sys.stderr):
+            # the rates at the final state (au, av, arho; ax = u without XSPH)
+            app.solver.integrator.compute_accelerations()
+        np.savez(app.options.dump_state, t=app.solver.t, **{
+            f"{pa.name}_{k}": pa.get(k).copy() for pa in app.particles
+            for k in ("x", "y", "u", "v", "rho", "p", "au", "av", "arho")})
     fluid = [pa for pa in app.particles if pa.name == "fluid"][0]
     boundary = [pa for pa in app.particles if pa.name == "boundary"][0]
     x, y = fluid.get("x"), fluid.get("y")

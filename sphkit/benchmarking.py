@@ -34,10 +34,17 @@ def stage_breakdown(sim, repeats: int = 20) -> dict:
     out["stats"] = _median_time(sim.stats, repeats)
     integ = sim.integrator
     dt = 1e-12
-    t_eval = out["neighbours"] + out["pressure_pass"] + out["rates_pass"] + sum(
+    # one evaluation without its neighbour build: the integrators may keep the cell list
+    # between the evaluations of a step (Simulation.evaluate(moved=...)), so the builds a step
+    # actually does are counted
+    t_eval = out["pressure_pass"] + out["rates_pass"] + sum(
         v for k, v in out.items() if k not in ("neighbours", "pressure_pass", "rates_pass", "stats"))
+    builds = sim.neighbour_builds
     t_step = _median_time(lambda: integ.step(sim, dt), repeats)
-    out["integrator_updates"] = max(t_step - integ.evaluations_per_step * t_eval, 0.0)
+    per_step = (sim.neighbour_builds - builds) / (repeats + 1)
+    out["neighbour_builds_per_step"] = per_step
+    out["integrator_updates"] = max(
+        t_step - integ.evaluations_per_step * t_eval - per_step * out["neighbours"], 0.0)
     out["step_total"] = t_step
     out["particles"] = sim.n_total
     return out

@@ -18,6 +18,13 @@ from sphkit.particles import FLUID, INACTIVE, LOST
 
 JIT = dict(cache=True, error_model="numpy")
 
+#: relative margin by which cells exceed the requested size. With cells of exactly the search
+#: radius r, a pair whose computed distance is below r by an ulp can straddle two cell edges
+#: (each coordinate's key floor((x − lo)/size) rounds on its own), so it would be missed; found
+#: by tests/test_neighbors.py (hypothesis): |Δy| = r·(1 − 2e-16) between rows 7 and 9. The
+#: rounding of a key is a few ulps of the cell count (≤ 1e-11 for a million cells per axis).
+ROUNDING_MARGIN = 1e-9
+
 
 @dataclass(frozen=True)
 class CellGrid:
@@ -30,9 +37,9 @@ class CellGrid:
 
     @classmethod
     def covering(cls, lo, hi, support_radius: float, skin: float = 0.0) -> "CellGrid":
-        """The grid of cells ≥ ``support_radius`` × (1 + ``skin``) [m] covering the box
-        ``lo``–``hi`` [m]."""
-        side = support_radius * (1.0 + skin)
+        """The grid of cells ≥ ``support_radius`` × (1 + ``skin``) × (1 + ``ROUNDING_MARGIN``)
+        [m] covering the box ``lo``–``hi`` [m]."""
+        side = support_radius * (1.0 + skin) * (1.0 + ROUNDING_MARGIN)
         nx = max(1, int(math.ceil((hi[0] - lo[0]) / side)))
         ny = max(1, int(math.ceil((hi[1] - lo[1]) / side)))
         size = max((hi[0] - lo[0]) / nx, (hi[1] - lo[1]) / ny, side)

@@ -14,7 +14,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from sphkit.neighbors import CellGrid, CellList, neighbour_pairs
+from sphkit.neighbors import ROUNDING_MARGIN, CellGrid, CellList, neighbour_pairs
 from sphkit.particles import DUMMY, FLUID, INACTIVE, LOST, ParticleArrays
 
 # --------------------------------------------------------------------------------------------
@@ -102,12 +102,13 @@ def check_sorted_state(pa, cells, grid, pos0, tag_after):
                                      ((0.0, 0.0), (1.0, 1.0), 0.1)])
 def test_grid_covers_box_with_cells_no_smaller_than_radius(lo, hi, r):
     g = CellGrid.covering(lo, hi, r)
-    assert g.cell_size >= r
+    assert g.cell_size >= r * (1.0 + 0.5 * ROUNDING_MARGIN)  # strictly larger: see ROUNDING_MARGIN
     assert g.lo == lo
     assert g.hi[0] >= hi[0] - 1e-12 and g.hi[1] >= hi[1] - 1e-12
     # no more interior cells than needed
-    assert g.ncx - 2 == max(1, math.ceil((hi[0] - lo[0]) / r - 1e-12))
-    assert g.ncy - 2 == max(1, math.ceil((hi[1] - lo[1]) / r - 1e-12))
+    side = r * (1.0 + ROUNDING_MARGIN)
+    assert g.ncx - 2 == max(1, math.ceil((hi[0] - lo[0]) / side))
+    assert g.ncy - 2 == max(1, math.ceil((hi[1] - lo[1]) / side))
     assert g.ncells == g.ncx * g.ncy
 
 
@@ -206,13 +207,13 @@ def test_rebuild_after_moving_particles(scene, rnd):
 def test_points_on_cell_edges(lo):
     """Points exactly on cell edges (multiples of the cell size from lo, lo included) and at
     half-cell offsets; pairs at distance exactly r are excluded (strict <)."""
-    r = 0.25  # = cell size, exact in binary
+    r = 0.25  # exact in binary; the cell size is r (1 + ROUNDING_MARGIN)
     hi = (lo[0] + 1.0, lo[1] + 1.0)
     k = np.arange(0, 8) * 0.125  # 0, 1/8, ..., 7/8: edges and half-cells, all inside
     X, Y = np.meshgrid(lo[0] + k, lo[1] + k)
     pos = np.vstack([X.ravel(), Y.ravel()])
     grid, pa, cells, lost = build(pos, lo, hi, r)
-    assert grid.cell_size == r and grid.ncx == 6 and grid.ncy == 6
+    assert grid.cell_size == pytest.approx(r, rel=2 * ROUNDING_MARGIN) and grid.ncx == 6 and grid.ncy == 6
     assert lost == 0
     assert np.all(pa.tag == FLUID)
     got = cell_list_pairs(pa, cells, grid, r)
@@ -223,9 +224,24 @@ def test_points_on_cell_edges(lo):
     check_sorted_state(pa, cells, grid, pos, np.full(pos.shape[1], FLUID))
 
 
+def test_pair_one_ulp_closer_than_r_across_two_cell_edges():
+    """Found by hypothesis (test_rebuild_after_moving_particles): with cells of exactly r, these
+    two points (same x, |Δy| = r less an ulp) got keys two rows apart and the pair was missed."""
+    lo, hi, r = (-2.080582694617787, 1.8079719811747551e-221), (-0.3234605957770216, 1.0621371557054275), \
+        0.06128946818840381
+    pos = np.array([[-1.5902669491105565, -1.5902669491105565], [0.5516052136956343, 0.4903157455072305]])
+    d2 = (pos[1, 0] - pos[1, 1]) ** 2
+    assert d2 < r * r  # closer than r in floating point
+    grid, pa, cells, lost = build(pos, lo, hi, r)
+    assert cell_list_pairs(pa, cells, grid, r) == brute_force_pairs(pos, range(2), r) == {(0, 1), (1, 0)}
+
+
 def test_point_at_lo_is_kept_and_at_hi_is_lost():
+    """The interior is [lo, grid.hi) (grid.hi ≥ the box's hi by the cells' rounding margin)."""
     lo, hi, r = (0.0, 0.0), (1.0, 1.0), 0.25
-    pos = np.array([[0.0, 1.0, 0.0, 0.5, 1.0 - 1e-12], [0.0, 0.5, 1.0, 0.5, 1.0 - 1e-12]])
+    gx, gy = CellGrid.covering(lo, hi, r).hi
+    assert gx >= hi[0] and gy >= hi[1]
+    pos = np.array([[0.0, gx, 0.0, 0.5, 1.0], [0.0, 0.5, gy, 0.5, 1.0]])
     grid, pa, cells, lost = build(pos, lo, hi, r)
     tag = pa.tag[np.argsort(pa.pid)]
     np.testing.assert_array_equal(tag, [FLUID, LOST, LOST, FLUID, FLUID])

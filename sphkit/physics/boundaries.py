@@ -225,7 +225,7 @@ class Dummy(Boundary):
       ``WCSPHStep`` corrector starts again from the unclamped density of the step's start). A
       wall that fluid has pulled on (Dρ < 0) then stays below ρ0 and must be compressed back
       before it pushes: measured in the 2-D dam break at dx = 0.02 m, wall densities fall to
-      783 kg m-3 by t = 0.45 s and the surge front is 10 mm behind the ``state`` run's
+      783 kg m-3 by t = 0.45 s and the surge front is 9 mm behind the ``state`` run's
       (``benchmarks/RESULTS.md``, PySPH comparison). Offered to reproduce PySPH's scheme.
 
     ``velocity`` (the wall velocity seen by the viscous term only):

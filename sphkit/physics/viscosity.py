@@ -40,24 +40,23 @@ class NoViscosity(Viscosity):
 
 
 @njit(**JIT)
-def artificial_pi(vdotr, r2, rhobar, vp):
-    # Monaghan (1992) ARA&A 30:543 eq. 4.2: Π = (−α c μ + β μ²)/ρ̄ for v·x < 0,
-    # μ = h v·x/(r² + 0.01h²); vp = (α c0, β, h, 0.01 h²)
+def artificial_pi_local(vdotr, r2, rhobar, cbar, vp):
+    # Monaghan (1992) ARA&A 30:543 eq. 4.2: Π = (−α c̄ μ + β μ²)/ρ̄ for v·x < 0,
+    # μ = h v·x/(r² + 0.01h²); vp = (α, β, h, 0.01 h²), c̄ = ½(c_i + c_j) of the local sound
+    # speeds (as PySPH's MomentumEquation)
     # min() instead of a branch (μ = 0 for separating pairs) keeps the loop vectorisable, and
-    # Π = h v·x (−α c (r² + η²) + β h v·x) / ((r² + η²)² ρ̄) needs one division, not two:
+    # Π = h v·x (−α c̄ (r² + η²) + β h v·x) / ((r² + η²)² ρ̄) needs one division, not two:
     # the divide/sqrt unit is what limits the pair loop.
     vr = vp[2] * min(vdotr, 0.0)
     den = r2 + vp[3]
-    return vr * (vp[1] * vr - vp[0] * den) / (den * den * rhobar)
+    return vr * (vp[1] * vr - vp[0] * cbar * den) / (den * den * rhobar)
 
 
 @njit(**JIT)
-def artificial_pi_local(vdotr, r2, rhobar, cbar, vp):
-    # as artificial_pi with c̄_ij = ½(c_i + c_j) of the local sound speeds (Monaghan 1992 eq. 4.2
-    # as written; PySPH MomentumEquation); vp = (α, β, h, 0.01 h²)
-    vr = vp[2] * min(vdotr, 0.0)
-    den = r2 + vp[3]
-    return vr * (vp[1] * vr - vp[0] * cbar * den) / (den * den * rhobar)
+def artificial_pi(vdotr, r2, rhobar, vp):
+    # c̄ = c0, folded into vp = (α c0, β, h, 0.01 h²); the multiplication by 1.0 is exact
+    # (and removed by the compiler)
+    return artificial_pi_local(vdotr, r2, rhobar, 1.0, vp)
 
 
 _SOUND_SPEED_PASS = '''

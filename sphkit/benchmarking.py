@@ -20,7 +20,8 @@ def stage_breakdown(sim, repeats: int = 20) -> dict:
     """Median seconds per call of each stage of one rate evaluation and of the step's updates.
 
     Stages: neighbour build (cell keys, counting sort, reorder), the pressure pass, each
-    pre/post pass, the rates pass, the fluid statistics (dt and guards) and one output frame.
+    pre/post pass, the rates pass, the fluid statistics (dt and guards), the integrator's own
+    updates (a step less its passes and neighbour builds) and one output frame.
     """
     out = {}
     out["neighbours"] = _median_time(sim.neighbours, repeats)
@@ -46,5 +47,17 @@ def stage_breakdown(sim, repeats: int = 20) -> dict:
     out["integrator_updates"] = max(
         t_step - integ.evaluations_per_step * t_eval - per_step * out["neighbours"], 0.0)
     out["step_total"] = t_step
+    out["output_frame"] = _output_frame_time(sim, max(3, repeats // 4))
     out["particles"] = sim.n_total
     return out
+
+
+def _output_frame_time(sim, repeats: int) -> float:
+    """Median seconds to write one output frame (pressure, statistics, reordering to id
+    order, netCDF append and sync) to the run's output path, which is overwritten."""
+    sim._open_writer()
+    try:
+        return _median_time(lambda: sim.write_frame(0.0), repeats)
+    finally:
+        sim.writer.close()
+        sim.writer = None

@@ -119,3 +119,18 @@ def test_near_wall_loop_split_matches_single_loop(tmp_path):
         fluid = pa.tag == 0
         near_wall = np.count_nonzero(fluid & (np.minimum(pa.pos[0], pa.pos[1]) < 0.5 * sim.scales.dx))
         assert near_wall > 0, boundary
+
+
+def test_stage_breakdown_counts_the_builds_a_step_does(tmp_path):
+    """The symplectic step keeps its cell list for the second evaluation: one build per step,
+    which the breakdown must subtract once (not once per evaluation); every stage is timed."""
+    from sphkit.benchmarking import stage_breakdown
+
+    sim = _sim(tmp_path, "breakdown")
+    out = stage_breakdown(sim, repeats=3)
+    assert out["neighbour_builds_per_step"] == 1.0
+    for stage in ("neighbours", "pressure_pass", "rates_pass", "stats", "step_total", "output_frame"):
+        assert out[stage] > 0.0, stage
+    assert out["step_total"] >= out["rates_pass"]
+    assert out["particles"] == sim.n_total
+    assert sim.writer is None  # the timing writer is closed again

@@ -25,7 +25,6 @@ def stage_breakdown(sim, repeats: int = 20) -> dict:
     """
     out = {}
     out["neighbours"] = _median_time(sim.neighbours, repeats)
-    pa = sim.particles
     out["pressure_pass"] = _median_time(sim.update_pressure, repeats)
     for func, names in sim._pre:
         out[func.__name__] = _median_time(lambda f=func, a=names: sim._call(f, a), repeats)

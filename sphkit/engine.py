@@ -280,6 +280,7 @@ class Simulation:
                     self.after_step()
                     st = self.stats()
                     reason = self.check(st)
+                    self.pm.hook.sphkit_step_done(run=self, step=self.step_count, time=self.t, dt=dt)
                     if reason:
                         break
                     if self.t >= next_out * (1 - 1e-9) or self.t >= t_end * (1 - 1e-12):

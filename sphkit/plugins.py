@@ -47,6 +47,13 @@ class HookSpecs:
         """Called once a run's scene is built and its passes are compiled, before the first step."""
 
     @hookspec
+    def sphkit_step_done(self, run, step, time, dt):
+        """Called after every completed time step (after periodic passes and the guards' check),
+        so that tests and plugins can observe a run without copying its loop. ``step`` is the
+        step count, ``time`` [s] the time reached and ``dt`` [s] the step just taken. Keep
+        implementations cheap: this runs once per step, in Python."""
+
+    @hookspec
     def sphkit_frame_written(self, run, frame_index, time):
         """Called after each output frame is written and synced. ``time`` in s."""
 

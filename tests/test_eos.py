@@ -4,13 +4,25 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import ClassVar, Literal
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from numba import njit
 
-from sphkit.physics.eos import Linear, Tait, linear_density, linear_pressure, tait_density, tait_pressure
+from sphkit.physics.eos import (
+    EquationOfState,
+    Linear,
+    Tait,
+    linear_density,
+    linear_pressure,
+    tait_density,
+    tait_pressure,
+)
+from sphkit.plugins import hookimpl, make_plugin_manager
+from sphkit.registry import build_registry
 
 C0 = 25.0
 RHO0 = 1000.0
@@ -181,3 +193,74 @@ def test_tait_sound_speed_exponent_is_int_for_odd_gamma():
     assert Tait(gamma=7).params(C0)[4] == 3 and type(Tait(gamma=7).params(C0)[4]) is int
     assert Tait(gamma=8).params(C0)[4] == 3.5
     assert type(Tait(gamma=7.5).params(C0)[4]) is float
+
+
+# --- an equation of state defined outside sphkit.physics.eos (as a plugin would) ----------
+@njit(cache=False)
+def probe_quadratic_pressure(rho, ep):
+    # p = K (ρ − ρ0) + K (ρ − ρ0)²/ρ0; ep = (ρ0, K)
+    x = rho - ep[0]
+    return ep[1] * (x + x * x / ep[0])
+
+
+@njit(cache=False)
+def probe_quadratic_density(p, ep):
+    # the positive root of x²/ρ0 + x − p/K = 0, x = ρ − ρ0
+    return ep[0] + 0.5 * ep[0] * (math.sqrt(1.0 + 4.0 * p / (ep[1] * ep[0])) - 1.0)
+
+
+@njit(cache=False)
+def probe_quadratic_sound_speed(rho, ep):
+    # dp/dρ = K (1 + 2 (ρ − ρ0)/ρ0)
+    return math.sqrt(ep[1] * (1.0 + 2.0 * (rho - ep[0]) / ep[0]))
+
+
+class ProbeQuadraticEOS(EquationOfState):
+    """p = K[(ρ − ρ0) + (ρ − ρ0)²/ρ0], K = c0²: jitted functions live in this test module."""
+
+    kind: Literal["probe_quadratic"] = "probe_quadratic"
+    pressure_name: ClassVar[str] = "probe_quadratic_pressure"
+    density_name: ClassVar[str] = "probe_quadratic_density"
+    sound_speed_name: ClassVar[str] = "probe_quadratic_sound_speed"
+
+    def params(self, c0):
+        return (float(self.rho0), float(c0) * float(c0))
+
+
+class _ProbeEOSPlugin:
+    @hookimpl
+    def sphkit_add_components(self, registry):
+        registry.add(ProbeQuadraticEOS)
+
+
+def _check_probe_eos(eos):
+    c0 = C0
+    K = c0 * c0
+    rhos = np.array([0.95, 1.0, 1.02, 1.1]) * eos.rho0
+    x = rhos - eos.rho0
+    np.testing.assert_allclose(eos.pressure(rhos, c0), K * (x + x * x / eos.rho0), rtol=1e-14)
+    np.testing.assert_allclose(eos.density(eos.pressure(rhos, c0), c0), rhos, rtol=1e-12)
+    np.testing.assert_allclose(eos.local_sound_speed(rhos, c0),
+                               np.sqrt(K * (1.0 + 2.0 * x / eos.rho0)), rtol=1e-14)
+    assert float(eos.pressure(eos.rho0, c0)) == 0.0
+
+
+def test_eos_defined_outside_sphkit_unregistered():
+    """The Python-side helpers find the jitted functions in the module of the class."""
+    _check_probe_eos(ProbeQuadraticEOS(rho0=998.0))
+
+
+def test_eos_defined_outside_sphkit_registered_through_a_plugin():
+    reg = build_registry(make_plugin_manager(load_entry_points=False, extra_plugins=[_ProbeEOSPlugin()]))
+    cls = reg.get("eos", "probe_quadratic")
+    assert cls is ProbeQuadraticEOS
+    _check_probe_eos(cls(rho0=1000.0))
+
+
+def test_missing_jitted_function_is_named():
+    class Misnamed(ProbeQuadraticEOS):
+        kind: Literal["probe_misnamed"] = "probe_misnamed"
+        pressure_name: ClassVar[str] = "no_such_pressure"
+
+    with pytest.raises(AttributeError, match="no_such_pressure"):
+        Misnamed().pressure(1000.0, C0)

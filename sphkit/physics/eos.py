@@ -7,6 +7,7 @@ evaluates ``x ** gamma`` by repeated multiplication (a runtime float power was ~
 
 from __future__ import annotations
 
+import sys
 from typing import Annotated, ClassVar, Literal
 
 from numba import njit
@@ -41,16 +42,28 @@ class EquationOfState(Component):
         raise NotImplementedError
 
     #: names of the jitted ``pressure(rho, ep)``, ``density(p, ep)`` and
-    #: ``sound_speed(rho, ep)`` (c = √(dp/dρ) [m s-1]; "" if the equation has none) in this module
+    #: ``sound_speed(rho, ep)`` (c = √(dp/dρ) [m s-1]; "" if the equation has none), defined at
+    #: module level in the module of the component class (which may be a plugin's module)
     pressure_name: ClassVar[str] = ""
     density_name: ClassVar[str] = ""
     sound_speed_name: ClassVar[str] = ""
+
+    def _jitted(self, name: str):
+        """The jitted function ``name`` from the module that defines this component's class."""
+        module = sys.modules[type(self).__module__]
+        try:
+            return getattr(module, name)
+        except AttributeError:
+            raise AttributeError(
+                f"eos kind {self.kind!r}: no function {name!r} in module {module.__name__!r} "
+                f"(define the jitted function at module level next to the class)"
+            ) from None
 
     def pressure(self, rho, c0: float):
         """p(ρ) [Pa] for a scalar or array ρ [kg m-3] (Python-side helper)."""
         import numpy as np
 
-        f = globals()[self.pressure_name]
+        f = self._jitted(self.pressure_name)
         ep = self.params(c0)
         return np.vectorize(lambda r: f(r, ep), otypes=[float])(rho)
 
@@ -58,7 +71,7 @@ class EquationOfState(Component):
         """ρ(p) [kg m-3], the inverse of :meth:`pressure` (Python-side helper)."""
         import numpy as np
 
-        f = globals()[self.density_name]
+        f = self._jitted(self.density_name)
         ep = self.params(c0)
         return np.vectorize(lambda x: f(x, ep), otypes=[float])(p)
 
@@ -68,7 +81,7 @@ class EquationOfState(Component):
 
         if not self.sound_speed_name:
             raise NotImplementedError(f"eos kind {self.kind!r} defines no local sound speed")
-        f = globals()[self.sound_speed_name]
+        f = self._jitted(self.sound_speed_name)
         ep = self.params(c0)
         return np.vectorize(lambda r: f(r, ep), otypes=[float])(rho)
 

@@ -237,6 +237,103 @@ def test_extra_int8_field_and_diagnostic(tmp_path):
         assert ds.enstrophy.attrs["units"] == "1"
 
 
+def test_dtypes_come_from_the_values_written(tmp_path):
+    """Each field keeps its array's dtype and each diagnostic takes the type of its value:
+    Python int → int64, numpy scalar → its dtype, bool → int8, float → float64."""
+    path = tmp_path / "run.nc"
+    fields_names = ("position", "velocity", "density", "pressure", "flag", "count_per_particle")
+    diag_names = ("kinetic_energy", "total_mass", "max_speed", "n_lost", "dt",
+                  "plugin_count", "plugin_count32", "plugin_flag")
+    with make_writer(path, fields=fields_names, diagnostics=diag_names) as writer:
+        for k in range(2):
+            t, fields, diags = make_frame(k)
+            fields["density"] = fields["density"].astype(np.float32)
+            fields["flag"] = np.array([0, 1, 0, 1, k], dtype=np.int8)
+            fields["count_per_particle"] = np.arange(N, dtype=np.int32) + k
+            diags.update(plugin_count=3 + k, plugin_count32=np.int32(7 * k), plugin_flag=bool(k))
+            writer.write_frame(t, fields, diags)
+        # a float where the first frame gave an int is refused, not truncated
+        t, fields, diags = make_frame(2)
+        fields.update(density=fields["density"].astype(np.float32),
+                      flag=np.zeros(N, dtype=np.int8), count_per_particle=np.zeros(N, dtype=np.int32))
+        diags.update(plugin_count=2.5, plugin_count32=np.int32(0), plugin_flag=False)
+        with pytest.raises(TypeError, match="plugin_count"):
+            writer.write_frame(t, fields, diags)
+        assert writer.n_frames == 2
+
+    with open_run(path) as ds:
+        assert ds.sizes["time"] == 2
+        assert ds.flag.dtype == np.int8
+        np.testing.assert_array_equal(ds.flag.values[1], [0, 1, 0, 1, 1])
+        assert ds.count_per_particle.dtype == np.int32
+        assert ds.density.dtype == np.float32
+        assert ds.position.dtype == np.float64
+        assert ds.plugin_count.dtype == np.int64
+        np.testing.assert_array_equal(ds.plugin_count.values, [3, 4])
+        assert ds.plugin_count32.dtype == np.int32
+        assert ds.plugin_flag.dtype == np.int8
+        np.testing.assert_array_equal(ds.plugin_flag.values, [0, 1])
+        assert ds.n_lost.dtype == np.int64
+        assert ds.kinetic_energy.dtype == np.float64
+
+
+def test_declared_dtypes(tmp_path):
+    path = tmp_path / "run.nc"
+    diag_names = (*make_frame(0)[2], "plugin_count")
+    with make_writer(path, diagnostics=diag_names,
+                     dtypes={"plugin_count": "i8", "density": np.float32, "dt": "f4"}) as writer:
+        t, fields, diags = make_frame(0)
+        diags["plugin_count"] = 1.5  # a float for a declared integer variable
+        with pytest.raises(TypeError, match=r"plugin_count.*float64.*int64"):
+            writer.write_frame(t, fields, diags)
+        assert writer.n_frames == 0
+        diags["plugin_count"] = np.int16(4)
+        writer.write_frame(t, fields, diags)
+    with open_run(path) as ds:
+        assert ds.plugin_count.dtype == np.int64 and ds.plugin_count.values[0] == 4
+        assert ds.density.dtype == np.float32
+        assert ds.dt.dtype == np.float32
+    with pytest.raises(ValueError, match="undeclared"):
+        make_writer(tmp_path / "bad.nc", dtypes={"nope": "i8"})
+
+
+def test_writer_names_no_component():
+    """The writer has no table of component-specific names: types come from its caller."""
+    import sphkit.io.netcdf as module
+
+    source = Path(module.__file__).read_text(encoding="utf-8").lower()
+    assert "kgc" not in source
+
+
+def test_engine_stores_term_fields_and_diagnostics_with_their_types(tmp_path):
+    """Through the engine: a term diagnostic returning an int is an integer variable and a
+    term field of an int8 array stays int8."""
+    from sphkit.config import load_config
+    from sphkit.engine import Simulation
+
+    config = Path(__file__).resolve().parents[1] / "configs" / "dam_break.yaml"
+    out = tmp_path / "engine.nc"
+    cfg = load_config(config, ["case.dx=0.05", "integrator.t_end=0.004", "output.every=0.002",
+                               "run.progress=false", "run.threads=1", f"output.path={out}"])
+    sim = Simulation(cfg)
+    sim._term_diagnostics["probe_count"] = ("1", "an integer diagnostic",
+                                            lambda run: int(run.step_count))
+    sim._term_diagnostics["probe_mean_rho"] = ("kg m-3", "a float diagnostic",
+                                               lambda run: float(run.particles.rho.mean()))
+    sim._term_fields["probe_tag"] = ("tag", "1", "particle tag as a field")
+    summary = sim.run(progress=False)
+    with open_run(out) as ds:
+        assert ds.sizes["time"] == summary["frames"] >= 2
+        assert ds.probe_count.dtype == np.int64
+        assert ds.probe_count.values[0] == 0 and ds.probe_count.values[-1] == summary["steps"]
+        assert ds.probe_mean_rho.dtype == np.float64
+        assert ds.probe_tag.dtype == np.int8 and ds.probe_tag.dims == ("time", "particle")
+        assert ds.probe_tag.attrs["long_name"] == "particle tag as a field"
+        assert ds.lost.dtype == np.int8
+        assert ds.n_lost.dtype == np.int64
+        assert ds.density.dtype == np.float64
+
+
 def test_open_runs_concatenates_variants(tmp_path):
     specs = {"coarse": (4, 2), "fine": (6, 3)}  # variant -> (n_particles, n_frames)
     paths = []

@@ -12,8 +12,14 @@ Layout of a run file (CF-1.8 style, all quantities in SI units)::
                  pressure(time, particle)           float64 "Pa"
                  ... any extra field, e.g. lost(time, particle) int8
     diagnostics: kinetic_energy(time) "J", total_mass(time) "kg", max_speed(time) "m s-1",
-                 n_lost(time) int64 "1", dt(time) "s", ... extra diagnostics float64 "1"
+                 n_lost(time) int64 "1", dt(time) "s", ... any extra diagnostic
     static:      e.g. mass(particle) "kg", tag(particle) int8
+
+Each per-frame variable (field or diagnostic) takes its data type from the caller: a dtype
+declared in ``RunWriter(dtypes=...)``, else the first value written (the array's dtype for a
+field, the scalar's type for a diagnostic: Python int → int64, float → float64, a numpy scalar
+its own dtype; bool → int8 in both). The per-frame variables are created when the first frame
+is written, so a file with no frame yet holds only the coordinates and the static variables.
 
 In 2-D runs extensive quantities (mass, kinetic energy) are per unit depth (kg m-1, J m-1);
 the ``units`` attributes keep the 3-D names for simplicity.
@@ -66,7 +72,6 @@ DEFAULT_METADATA: dict[str, tuple[str, str]] = {
     "density": ("kg m-3", "particle density"),
     "pressure": ("Pa", "particle pressure"),
     "lost": ("1", "1 where the particle has left the domain"),
-    "kgc_fallback": ("1", "1 where the kernel gradient correction fell back to the uncorrected kernel"),
     # diagnostics
     "kinetic_energy": ("J", "total kinetic energy (J m-1 in 2-D)"),
     "total_mass": ("kg", "total particle mass (kg m-1 in 2-D)"),
@@ -81,17 +86,6 @@ DEFAULT_METADATA: dict[str, tuple[str, str]] = {
 DEFAULT_FIELDS: tuple[str, ...] = ("position", "velocity", "density", "pressure")
 DEFAULT_DIAGNOSTICS: tuple[str, ...] = ("kinetic_energy", "total_mass", "max_speed", "n_lost", "dt")
 
-# Per-frame fields whose layout is known up front: name -> (vector?, dtype). Their variables are
-# created in the constructor; any other field is created at its first write from the array given.
-_KNOWN_FIELD_LAYOUT: dict[str, tuple[bool, np.dtype]] = {
-    "position": (True, np.dtype("f8")),
-    "velocity": (True, np.dtype("f8")),
-    "density": (False, np.dtype("f8")),
-    "pressure": (False, np.dtype("f8")),
-    "lost": (False, np.dtype("i1")),
-    "kgc_fallback": (False, np.dtype("i1")),
-}
-_INT_DIAGNOSTICS = frozenset({"n_lost", "kgc_fallback_count"})
 _AXIS_LABELS = ("x", "y", "z")
 _COORDS = ("time", "particle", "spatial")
 # Attributes that CF requires to have the data type of their variable.
@@ -130,21 +124,27 @@ class RunWriter:
         Global attributes (run configuration). Strings, ints and floats are stored as is,
         bools as 0/1, anything else (dicts, lists) as JSON text.
     fields:
-        Names of the per-frame particle fields passed to :meth:`write_frame`. Known names have
-        fixed layouts (``position``/``velocity``: ``(n, dim)`` float64 in m and m s-1;
-        ``density``: ``(n,)`` float64 in kg m-3; ``pressure``: ``(n,)`` float64 in Pa;
-        ``lost``/``kgc_fallback``: ``(n,)`` int8). Other names take shape and dtype from the
-        first array written: ``(n,)`` -> ``(time, particle)``, ``(n, dim)`` ->
-        ``(time, particle, spatial)``.
+        Names of the per-frame particle fields passed to :meth:`write_frame`. Each takes its
+        shape from the first array written, ``(n,)`` -> ``(time, particle)`` and ``(n, dim)``
+        -> ``(time, particle, spatial)``, and its dtype from ``dtypes`` or else from that
+        array (bool is stored as int8). sphkit's runs write ``position``/``velocity``
+        ``(n, dim)`` float64 [m, m s-1], ``density`` ``(n,)`` float64 [kg m-3], ``pressure``
+        ``(n,)`` float64 [Pa] and ``lost`` ``(n,)`` int8.
     diagnostics:
-        Names of the per-frame scalar diagnostics. float64, except ``n_lost`` (int64).
-        Units: kinetic_energy J, total_mass kg, max_speed m s-1, n_lost 1, dt s; others 1.
+        Names of the per-frame scalar diagnostics. Each takes its dtype from ``dtypes`` or
+        else from the first value written (Python int → int64, float → float64, a numpy
+        scalar its own dtype, bool → int8). Units from ``metadata``, e.g. kinetic_energy J,
+        total_mass kg, max_speed m s-1, n_lost 1, dt s.
     metadata:
         ``name -> (units, long_name)`` merged over :data:`DEFAULT_METADATA`. Names not in
         either get units ``"1"`` and their name as long_name.
     static_attrs:
         ``name -> {attribute: value}`` extra attributes for static variables, e.g.
         ``{"tag": {"flag_values": [0, 1, 2], "flag_meanings": "fluid wall inlet"}}``.
+    dtypes:
+        ``name -> dtype`` (anything :class:`numpy.dtype` accepts) declared for fields and
+        diagnostics; values written are cast to it, and a value of another kind (a float for
+        an integer variable) raises TypeError.
     """
 
     def __init__(
@@ -158,6 +158,7 @@ class RunWriter:
         diagnostics: Sequence[str] = DEFAULT_DIAGNOSTICS,
         metadata: Mapping[str, tuple[str, str]] | None = None,
         static_attrs: Mapping[str, Mapping[str, Any]] | None = None,
+        dtypes: Mapping[str, Any] | None = None,
     ) -> None:
         n_particles = int(n_particles)
         dim = int(dim)
@@ -177,6 +178,10 @@ class RunWriter:
         duplicates = sorted({name for name in names if names.count(name) > 1})
         if duplicates:
             raise ValueError(f"variable names used more than once: {duplicates}")
+        self._dtypes = {name: np.dtype(dt) for name, dt in (dtypes or {}).items()}
+        unknown_dtypes = set(self._dtypes) - set(self.fields) - set(self.diagnostics)
+        if unknown_dtypes:
+            raise ValueError(f"dtypes given for undeclared fields/diagnostics: {sorted(unknown_dtypes)}")
         unknown_attrs = set(static_attrs or {}) - set(static)
         if unknown_attrs:
             raise ValueError(f"static_attrs given for unknown static variables: {sorted(unknown_attrs)}")
@@ -227,16 +232,6 @@ class RunWriter:
         spatial.axes = " ".join(_AXIS_LABELS[:dim])
         spatial[:] = np.arange(dim, dtype=np.int64)
 
-        for name in self.fields:
-            if name in _KNOWN_FIELD_LAYOUT:
-                vector, dtype = _KNOWN_FIELD_LAYOUT[name]
-                dims, chunks = self._field_dims(vector)
-                self._create(name, dtype, dims, chunks)
-
-        for name in self.diagnostics:
-            dtype = np.dtype("i8") if name in _INT_DIAGNOSTICS else np.dtype("f8")
-            self._create(name, dtype, ("time",), (_TIME_CHUNK,))
-
         for name, values in static.items():
             arr = np.asarray(values)
             if arr.shape == (n,):
@@ -278,23 +273,42 @@ class RunWriter:
         """Number of frames written so far."""
         return self._n_frames
 
+    def _check_dtype(self, kind: str, name: str, given: np.dtype) -> np.dtype:
+        """The dtype of variable ``name``: the existing variable's, else the declared one, else
+        ``given``. Raises TypeError if ``given`` data cannot be stored in it without changing
+        kind (e.g. float data in an integer variable)."""
+        if name in self._ds.variables:
+            target = np.dtype(self._ds.variables[name].dtype)
+        else:
+            target = self._dtypes.get(name, given)
+        if not np.can_cast(given, target, casting="same_kind"):
+            raise TypeError(f"{kind} {name!r}: cannot store {given} data in a {target} variable")
+        return target
+
     def _check_field(self, name: str, value: Any) -> np.ndarray:
         n, dim = self.n_particles, self.dim
         arr = np.asarray(value)
         if arr.dtype == np.bool_:
             arr = arr.astype(np.int8)
         if name in self._ds.variables:
-            var = self._ds.variables[name]
-            expected = (n, dim) if var.ndim == 3 else (n,)
+            expected = (n, dim) if self._ds.variables[name].ndim == 3 else (n,)
             if arr.shape != expected:
                 raise ValueError(f"field {name!r}: expected shape {expected}, got {arr.shape}")
-            if not np.can_cast(arr.dtype, var.dtype, casting="same_kind"):
-                raise TypeError(f"field {name!r}: cannot store {arr.dtype} data in a {var.dtype} variable")
         elif arr.shape not in ((n,), (n, dim)):
             raise ValueError(
                 f"field {name!r}: expected shape {(n,)} or {(n, dim)}, got {arr.shape}"
             )
-        return arr
+        return arr.astype(self._check_dtype("field", name, arr.dtype), copy=False)
+
+    def _check_diagnostic(self, name: str, value: Any) -> np.ndarray:
+        arr = np.asarray(value)
+        if arr.shape != ():
+            raise ValueError(f"diagnostic {name!r}: expected a scalar, got shape {arr.shape}")
+        if arr.dtype == np.bool_:
+            arr = arr.astype(np.int8)
+        if arr.dtype.kind not in "iuf":
+            raise TypeError(f"diagnostic {name!r}: expected a number, got {value!r}")
+        return arr.astype(self._check_dtype("diagnostic", name, arr.dtype), copy=False)
 
     def write_frame(
         self, time: float, fields: Mapping[str, np.ndarray], diagnostics: Mapping[str, float]
@@ -304,7 +318,9 @@ class RunWriter:
         ``time`` is the simulation time in s. ``fields`` must hold exactly the names given
         to the constructor, each array in particle-id order; ``diagnostics`` likewise.
         Raises ValueError on missing/unexpected names or a wrong array shape (the message
-        names the field, the expected and the actual shape).
+        names the field, the expected and the actual shape), TypeError on a value whose kind
+        does not fit its variable (see the ``dtypes`` parameter). The first call creates the
+        per-frame variables, with the dtypes described in the class docstring.
         """
         if not self._ds.isopen():
             raise ValueError(f"RunWriter for {self.path} is closed")
@@ -318,6 +334,7 @@ class RunWriter:
                 raise ValueError(f"{kind}s: missing {missing}, not declared {extra}")
         # Validate everything before writing anything, so a bad call leaves no partial frame.
         arrays = {name: self._check_field(name, fields[name]) for name in self.fields}
+        scalars = {name: self._check_diagnostic(name, diagnostics[name]) for name in self.diagnostics}
 
         i = self._n_frames
         for name, arr in arrays.items():
@@ -325,8 +342,10 @@ class RunWriter:
                 dims, chunks = self._field_dims(arr.ndim == 2)
                 self._create(name, arr.dtype, dims, chunks)
             self._ds.variables[name][i] = arr
-        for name in self.diagnostics:
-            self._ds.variables[name][i] = diagnostics[name]
+        for name, value in scalars.items():
+            if name not in self._ds.variables:
+                self._create(name, value.dtype, ("time",), (_TIME_CHUNK,))
+            self._ds.variables[name][i] = value
         # Written last: a frame whose time is set is complete.
         self._ds.variables["time"][i] = float(time)
         self._ds.sync()

@@ -217,6 +217,9 @@ class Simulation:
                       **{k: v[1:] for k, v in self._term_fields.items()}},
             static_attrs={"tag": {"flag_values": np.array(tags, dtype=np.int8),
                                   "flag_meanings": " ".join(TAG_NAMES[t] for t in tags)}},
+            # the engine's own integer variables; a term's field or diagnostic is stored with
+            # the dtype of its array or of the value its function returns (int → int64)
+            dtypes={"lost": np.int8, "n_lost": np.int64},
         )
 
     def write_frame(self, dt: float) -> None:

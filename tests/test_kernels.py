@@ -7,7 +7,6 @@ ones on their kernels; here they are parametrised over ``default_registry().kind
 
 from __future__ import annotations
 
-import importlib
 import importlib.metadata
 import math
 from typing import ClassVar, Literal
@@ -19,33 +18,14 @@ from hypothesis import strategies as st
 from numba import njit
 
 from sphkit.physics.kernels import Kernel, WendlandC2, wendland_c2_dwdq, wendland_c2_w
+from sphkit.registry import default_registry
 from sphkit.testing import kernels as kt
 
 DIMS = (1, 2, 3)
 BUILTIN_KERNELS = {"cubic_spline", "quintic_spline", "wendland_c2", "wendland_c4"}
 
 
-def _kernel_registry():
-    """The process registry; until every built-in plugin module exists, a manager with just
-    :mod:`sphkit.physics.kernels` and the entry-point plugins."""
-    try:
-        from sphkit.registry import default_registry
-
-        return default_registry()
-    except ImportError:
-        import pluggy
-
-        from sphkit import plugins
-        from sphkit.registry import build_registry
-
-        pm = pluggy.PluginManager(plugins.PROJECT)
-        pm.add_hookspecs(plugins.HookSpecs)
-        pm.register(importlib.import_module("sphkit.physics.kernels"), name="sphkit.physics.kernels")
-        pm.load_setuptools_entrypoints(plugins.ENTRY_POINT_GROUP)
-        return build_registry(pm)
-
-
-KERNEL_CLASSES = _kernel_registry().kinds("kernel")
+KERNEL_CLASSES = default_registry().kinds("kernel")
 KINDS = sorted(KERNEL_CLASSES)
 CASES = [pytest.param(kind, dim, id=f"{kind}-{dim}d") for kind in KINDS for dim in DIMS]
 HYP = settings(deadline=None, max_examples=40)

@@ -17,7 +17,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numba import njit
 
-from sphkit.physics.kernels import Kernel, WendlandC2, wendland_c2_dwdq, wendland_c2_w
+from sphkit.physics.kernels import (
+    Kernel,
+    WendlandC2,
+    wendland_c2_1d_w,
+    wendland_c2_dwdq,
+    wendland_c2_fq,
+    wendland_c2_w,
+)
 from sphkit.registry import default_registry
 from sphkit.testing import kernels as kt
 
@@ -122,41 +129,29 @@ def test_derivative_matches_finite_difference(kind, dim, data):
 @pytest.mark.parametrize("kind, dim", CASES)
 @HYP
 @given(data=st.data())
-def test_gradient_antisymmetry(kind, dim, data):
+def test_gradient_matches_finite_difference(kind, dim, data):
     k = _kernel(kind)
     h = data.draw(kt.smoothing_lengths(), label="h")
     xi, xj = data.draw(kt.point_pairs(dim, max_separation=k.support * h), label="pair")
-    kt.check_gradient_antisymmetry(k, dim, xi, xj, h)
+    kt.check_gradient(k, dim, xi, xj, h)
 
 
 @pytest.mark.parametrize("kind, dim", CASES)
 @HYP
 @given(data=st.data())
-def test_gradient_antisymmetry_far_pairs(kind, dim, data):
+def test_gradient_matches_finite_difference_far_pairs(kind, dim, data):
     k = _kernel(kind)
     h = data.draw(kt.smoothing_lengths(), label="h")
     xi, xj = data.draw(kt.point_pairs(dim), label="pair")
-    kt.check_gradient_antisymmetry(k, dim, xi, xj, h)
+    kt.check_gradient(k, dim, xi, xj, h)
 
 
 @pytest.mark.parametrize("kind, dim", CASES)
-@HYP
-@given(data=st.data())
-def test_scaling(kind, dim, data):
-    """W(r, h) = h^-d W(r/h, 1) and dW/dr(r, h) = h^-(d+1) dW/dr(r/h, 1)."""
-    k = _kernel(kind)
-    h = data.draw(kt.smoothing_lengths(), label="h")
-    r = data.draw(kt.radii(k, h), label="r")
-    q = r / h
-    # atol only matters for subnormal results (r ~ 1e-320 gives dW/dr ~ 1e-322)
-    scale = float(k.w(0.0, 1.0, dim))
-    np.testing.assert_allclose(
-        k.w(r, h, dim), h**-dim * k.w(q, 1.0, dim), rtol=1e-13, atol=1e-15 * scale * h**-dim
-    )
-    np.testing.assert_allclose(
-        k.dwdr(r, h, dim), h ** -(dim + 1) * k.dwdr(q, 1.0, dim),
-        rtol=1e-13, atol=1e-15 * scale * h ** -(dim + 1),
-    )
+def test_scaling(kind, dim):
+    """∫ W dV = 1 and −(1/d)∫ r dW/dr dV = 1 at h from 1e-3 to 100 (Kernel.w/dwdr and the
+    params() route of the compiled passes)."""
+    report = kt.check_scaling(_kernel(kind), dim)
+    assert sorted(report) == sorted(kt.SCALING_H)
 
 
 # --- the checks catch broken kernels -----------------------------------------------------
@@ -174,6 +169,60 @@ class _WrongNorm(WendlandC2):
 
     def norm(self, dim):
         return 1.001 * super().norm(dim)
+
+
+class _WrongNormIn3D(WendlandC2):
+    """σ_3 off by 0.1 %; σ_1 and σ_2 right."""
+
+    kind: Literal["_wrong_norm_3d"] = "_wrong_norm_3d"
+
+    def norm(self, dim):
+        return (1.001 if dim == 3 else 1.0) * super().norm(dim)
+
+
+class _WrongPowerOfH(WendlandC2):
+    """W = σ_d/h^(d−1)·w(q) in 2-D (and dW/dr = σ_d/h^d·dw/dq): right at h = 1 only."""
+
+    kind: Literal["_wrong_power_of_h"] = "_wrong_power_of_h"
+
+    def params(self, h, dim):
+        p = super().params(h, dim)
+        return (p[0], p[1], p[2] * h, p[3] * h) if dim == 2 else p
+
+    def w(self, r, h, dim):
+        return super().w(r, h, dim) * (h if dim == 2 else 1.0)
+
+    def dwdr(self, r, h, dim):
+        return super().dwdr(r, h, dim) * (h if dim == 2 else 1.0)
+
+
+@njit(cache=False)
+def _bad_1d_dwdq(q):
+    # the 2-D/3-D derivative paired with the 1-D shape
+    return wendland_c2_dwdq(q)
+
+
+class _WrongDwdqIn1D(WendlandC2):
+    """The 1-D Wendland C2 shape with the derivative of the 2-D/3-D shape."""
+
+    kind: Literal["_wrong_dwdq_1d"] = "_wrong_dwdq_1d"
+
+    def shape_functions(self, dim):
+        return (wendland_c2_1d_w, _bad_1d_dwdq) if dim == 1 else super().shape_functions(dim)
+
+
+@njit(cache=False)
+def _bad_fq(q):
+    return 1.01 * wendland_c2_fq(q)
+
+
+class _WrongGradientFactor(WendlandC2):
+    """Right w and dw/dq, but a gradient factor F(q) 1 % off (what the passes would use)."""
+
+    kind: Literal["_wrong_gradient_factor"] = "_wrong_gradient_factor"
+
+    def gradient_factor(self, dim):
+        return None if dim == 1 else _bad_fq
 
 
 class _WrongDerivative(WendlandC2):
@@ -204,6 +253,40 @@ class _NotCompact(Kernel):
 
     def shape_functions(self, dim):
         return wendland_c2_w, wendland_c2_dwdq
+
+
+def test_gradient_and_scaling_checks_detect_broken_kernels():
+    """check_gradient and check_scaling fail for a wrong derivative, a wrong normalisation in
+    one dimension and a wrong power of h, and pass where the kernel is right."""
+    xi, xj = np.array([0.3, -0.2, 0.5]), np.array([-0.4, 0.1, 0.2])
+    # dw/dq 1 % off in every dimension
+    for dim in DIMS:
+        with pytest.raises(AssertionError, match="central difference of W"):
+            kt.check_gradient(_WrongDerivative(), dim, xi[:dim], xj[:dim], 1.0)
+    # the wrong derivative in 1-D only
+    with pytest.raises(AssertionError, match="from dwdq"):
+        kt.check_gradient(_WrongDwdqIn1D(), 1, xi[:1], xj[:1], 0.8)
+    for dim in (2, 3):
+        kt.check_gradient(_WrongDwdqIn1D(), dim, xi[:dim], xj[:dim], 0.8)
+    # dw/dq right, gradient factor wrong
+    with pytest.raises(AssertionError, match="from gradient_factor"):
+        kt.check_gradient(_WrongGradientFactor(), 2, xi[:2], xj[:2], 1.0)
+    kt.check_gradient(_WrongGradientFactor(), 1, xi[:1], xj[:1], 1.0)
+    # σ_3 wrong: scaling fails in 3-D only
+    with pytest.raises(AssertionError, match="∫ W dV"):
+        kt.check_scaling(_WrongNormIn3D(), 3)
+    kt.check_scaling(_WrongNormIn3D(), 1)
+    kt.check_scaling(_WrongNormIn3D(), 2)
+    # σ_2/h^(d−1): invisible at h = 1, caught at the other h
+    kt.check_normalisation(_WrongPowerOfH(), 2, h=1.0)
+    kt.check_scaling(_WrongPowerOfH(), 2, hs=(1.0,))
+    with pytest.raises(AssertionError, match=r"∫ W dV.*h = 0\.37"):
+        kt.check_scaling(_WrongPowerOfH(), 2, hs=(1.0, 0.37))
+    kt.check_scaling(_WrongPowerOfH(), 3)
+    # the correct kernel passes both
+    for dim in DIMS:
+        kt.check_gradient(WendlandC2(), dim, xi[:dim], xj[:dim], 0.8)
+        kt.check_scaling(WendlandC2(), dim)
 
 
 def test_checks_detect_broken_kernels():

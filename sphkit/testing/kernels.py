@@ -230,16 +230,114 @@ def check_derivative(kernel, dim: int, r: float, h: float, rel_step: float = 1e-
     return a, float(fd)
 
 
-def check_gradient_antisymmetry(kernel, dim: int, xi, xj, h: float) -> tuple[np.ndarray, np.ndarray]:
-    """∇_i W_ij = −∇_j W_ji exactly (bit for bit), ∇_i W_ij = dW/dr · (x_i − x_j)/r.
-    Returns ``(∇_i W_ij, ∇_j W_ji)``."""
-    gi = kernel_gradient(kernel, dim, xi, xj, h)
-    gj = kernel_gradient(kernel, dim, xj, xi, h)
-    assert gi.shape == (dim,) and np.array_equal(gi, -gj), (
-        f"{_name(kernel, dim)}: ∇_i W_ij = {gi!r} but −∇_j W_ji = {-gj!r} "
-        f"(x_i = {xi!r}, x_j = {xj!r}, h = {h!r})"
-    )
-    return gi, gj
+def _gradient_factor_gradient(kernel, dim: int, d: np.ndarray, h: float):
+    """∇_i W_ij = σ_d/h^(d+2)·F(q)·(x_i − x_j) from the kernel's optional jitted gradient factor
+    F(q) = (dw/dq)/q (what the compiled passes use instead of dW/dr / r), or None if it has none."""
+    fq = kernel.gradient_factor(dim)
+    if fq is None:
+        return None
+    r = math.sqrt(float(np.dot(d, d)))
+    return kernel.norm(dim) / h ** (dim + 2) * float(fq(r / h)) * d
+
+
+def check_gradient(kernel, dim: int, xi, xj, h: float, rel_step: float = 1e-5,
+                   rtol: float = 1e-6, atol_factor: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
+    """∇_i W_ij equals the central finite difference of W(|x_i − x_j|) with respect to x_i.
+
+    The analytic gradient is :func:`kernel_gradient`, dW/dr · (x_i − x_j)/r with dW/dr from
+    the kernel's ``dwdq``; the difference quotient uses only W (the kernel's ``w`` and
+    normalisation): per axis a, (W(|d + ε e_a|) − W(|d − ε e_a|))/(2ε) with d = x_i − x_j and
+    ε = rel_step·h. If the kernel has a ``gradient_factor`` F(q) = (dw/dq)/q, the gradient
+    σ_d/h^(d+2)·F(q)·d that the compiled passes compute from it is checked the same way.
+    Tolerance, as in :func:`check_derivative`: max_a |∇_a W − FD_a| ≤ atol_factor·W(0)/h +
+    rtol·|FD| (truncation ε²/6·|∂³W| and rounding are ~1e-11·W(0)/h for a C² kernel). Returns
+    ``(∇_i W_ij, FD)``.
+    """
+    name = _name(kernel, dim)
+    d = np.asarray(xi, dtype=np.float64) - np.asarray(xj, dtype=np.float64)
+    assert d.shape == (dim,), f"{name}: x_i − x_j has shape {d.shape}, expected ({dim},)"
+    eps = rel_step * h
+    fd = np.empty(dim)
+    for a in range(dim):
+        dp, dm = d.copy(), d.copy()
+        dp[a] += eps
+        dm[a] -= eps
+        rp, rm = math.sqrt(float(np.dot(dp, dp))), math.sqrt(float(np.dot(dm, dm)))
+        wp, wm = _W(kernel, np.array([rp, rm]), h, dim)
+        fd[a] = (wp - wm) / (dp[a] - dm[a])
+    W0 = float(_W(kernel, 0.0, h, dim))
+    tol = atol_factor * W0 / h + rtol * float(np.linalg.norm(fd))
+    g = kernel_gradient(kernel, dim, d, np.zeros(dim), h)
+    candidates = [("dW/dr·(x_i − x_j)/r (from dwdq)", g)]
+    gf = _gradient_factor_gradient(kernel, dim, d, h)
+    if gf is not None:
+        candidates.append(("σ/h^(d+2)·F(q)·(x_i − x_j) (from gradient_factor)", gf))
+    r = math.sqrt(float(np.dot(d, d)))
+    for label, grad in candidates:
+        err = float(np.abs(grad - fd).max())
+        assert err <= tol, (
+            f"{name}: ∇_i W_ij = {label} = {grad!r} but the central difference of W is {fd!r} "
+            f"(x_i − x_j = {d!r}, r/h = {r / h:.6g}, h = {h!r}, |error| = {err:.3e} > {tol:.3e})"
+        )
+    return g, fd
+
+
+def _integrate_radial(f: np.ndarray, R: float, n: int) -> float:
+    """Composite Simpson rule for samples ``f`` on ``n`` (even) equal intervals of [0, R]."""
+    dr = R / n
+    return float(dr / 3.0 * (f[0] + f[-1] + 4.0 * f[1:-1:2].sum() + 2.0 * f[2:-1:2].sum()))
+
+
+#: smoothing lengths at which :func:`check_scaling` integrates the kernel [m]
+SCALING_H = (1e-3, 0.37, 1.0, 4.2, 100.0)
+
+
+def check_scaling(kernel, dim: int, hs=SCALING_H, tol: float = 1e-6, n: int = 20_000) -> dict:
+    """The h-scaling of W and dW/dr is right: for every h in ``hs``,
+
+    * ∫ W dV = 1, with W from :meth:`Kernel.w` and, separately, as the compiled passes
+      evaluate it from :meth:`Kernel.params`, ``params[2]``·w(r·``params[0]``);
+    * −(1/d) ∫ r dW/dr dV = 1 (= ∫ W dV by parts, W vanishing at the support), with dW/dr
+      from :meth:`Kernel.dwdr` and as ``params[3]``·dwdq(r·``params[0]``).
+
+    A normalisation or a power of h that is wrong (σ_d/h^(d−1) for σ_d/h^d, say) makes these
+    integrals differ from 1 at some h ≠ 1. Simpson quadrature over r ∈ [0, support·h] with
+    ``n`` intervals; |integral − 1| < ``tol``. Returns ``{h: {"W": …, "W_params": …,
+    "rdWdr": …, "rdWdr_params": …}}``.
+    """
+    name = _name(kernel, dim)
+    if n % 2:
+        n += 1
+    w, dwdq = kernel.shape_functions(dim)
+    report = {}
+    for h in hs:
+        h = float(h)
+        R = kernel.support * h
+        r = np.linspace(0.0, R, n + 1)
+        meas = _radial_measure(r, dim)
+        p = kernel.params(h, dim)
+        q = r * p[0]
+        values = {
+            "W": _W(kernel, r, h, dim),
+            "W_params": p[2] * np.vectorize(w, otypes=[float])(q),
+            "rdWdr": -r / dim * _dWdr(kernel, r, h, dim),
+            "rdWdr_params": -r / dim * p[3] * np.vectorize(dwdq, otypes=[float])(q),
+        }
+        what = {
+            "W": "∫ W dV (Kernel.w)",
+            "W_params": "∫ W dV (params()[2]·w(q), as the compiled passes)",
+            "rdWdr": "−(1/d)∫ r dW/dr dV (Kernel.dwdr)",
+            "rdWdr_params": "−(1/d)∫ r dW/dr dV (params()[3]·dwdq(q), as the compiled passes)",
+        }
+        out = {key: _integrate_radial(v * meas, R, n) for key, v in values.items()}
+        for key, integral in out.items():
+            assert abs(integral - 1.0) < tol, (
+                f"{name}: {what[key]} = {integral:.12g} at h = {h:g}, off from 1 by "
+                f"{integral - 1.0:.3e} (tolerance {tol:g}); check norm({dim}) = "
+                f"{kernel.norm(dim)!r} and the powers of h in W = σ_d/h^d·w(r/h)"
+            )
+        report[h] = out
+    return report
 
 
 # --- lattice sums ------------------------------------------------------------------------
@@ -379,9 +477,10 @@ def check_lattice_gradient_moment(kernel, dim: int, h_over_dx: float, tol: float
 def run_all_checks(kernel, dims=DIMS, lattice_support_over_dx=LATTICE_SUPPORT_OVER_DX) -> dict:
     """Run every check for each dimension in ``dims``; return ``{dim: {check: measured}}``.
 
-    Derivatives are checked at 45 radii in [0, 1.1·support·h] for h = 0.37, 1 and 4.2;
-    antisymmetry at 20 random pairs; lattice moments at the support radii
-    ``lattice_support_over_dx`` (in dx), i.e. h/dx = R/dx / support.
+    Derivatives are checked at 45 radii in [0, 1.1·support·h] for h = 0.37, 1 and 4.2; the
+    gradient vector at 20 random pairs within 1.1·support·h; the h-scaling at
+    :data:`SCALING_H`; lattice moments at the support radii ``lattice_support_over_dx`` (in
+    dx), i.e. h/dx = R/dx / support.
     """
     rng = np.random.default_rng(12345)
     report = {}
@@ -390,6 +489,7 @@ def run_all_checks(kernel, dims=DIMS, lattice_support_over_dx=LATTICE_SUPPORT_OV
         d["shape_functions"] = check_shape_functions(kernel, dim)
         d["normalisation"] = check_normalisation(kernel, dim)
         d["normalisation_h0.37"] = check_normalisation(kernel, dim, h=0.37)
+        d["scaling"] = check_scaling(kernel, dim)
         d["compact_support"] = check_compact_support(kernel, dim)
         d["positive_monotone"] = check_positive_monotone(kernel, dim)
         worst = 0.0
@@ -399,12 +499,15 @@ def run_all_checks(kernel, dims=DIMS, lattice_support_over_dx=LATTICE_SUPPORT_OV
                 a, fd = check_derivative(kernel, dim, float(r), h)
                 worst = max(worst, abs(a - fd) / (W0 / h))
         d["derivative_max_error_over_W0_h"] = worst
+        worst = 0.0
         for _ in range(20):
             h = float(rng.uniform(0.1, 3.0))
             xi = rng.uniform(-2.0, 2.0, dim)
-            xj = xi + rng.uniform(-1.0, 1.0, dim) * kernel.support * h
-            check_gradient_antisymmetry(kernel, dim, xi, xj, h)
-        d["antisymmetry"] = True
+            offset = rng.standard_normal(dim)
+            offset *= rng.uniform(0.0, 1.1) * kernel.support * h / np.linalg.norm(offset)
+            g, fd = check_gradient(kernel, dim, xi, xi - offset, h)
+            worst = max(worst, float(np.abs(g - fd).max()) / (float(_W(kernel, 0.0, h, dim)) / h))
+        d["gradient_max_error_over_W0_h"] = worst
         d["lattice"] = {}
         d["gradient_moment"] = {}
         for R_dx in lattice_support_over_dx:
@@ -449,13 +552,15 @@ def point_pairs(dim: int, max_abs: float = 10.0, max_separation: float | None = 
 __all__ = [
     "DIMS",
     "LATTICE_SUPPORT_OVER_DX",
+    "SCALING_H",
     "check_compact_support",
     "check_derivative",
-    "check_gradient_antisymmetry",
+    "check_gradient",
     "check_lattice_gradient_moment",
     "check_lattice_moments",
     "check_normalisation",
     "check_positive_monotone",
+    "check_scaling",
     "check_shape_functions",
     "kernel_gradient",
     "lattice_gradient_moment",

@@ -214,6 +214,7 @@ def test_duplicate_in_a_bare_registry():
 
 @pytest.mark.parametrize("name,args", [("sphkit_add_components", ["registry"]),
                                        ("sphkit_run_start", ["run"]),
+                                       ("sphkit_step_done", ["run", "step", "time", "dt"]),
                                        ("sphkit_frame_written", ["run", "frame_index", "time"]),
                                        ("sphkit_run_end", ["run", "summary"])])
 def test_hooks_are_declared(builtin_pm, name, args):
@@ -223,27 +224,69 @@ def test_hooks_are_declared(builtin_pm, name, args):
     assert list(hook.spec.argnames) == args
 
 
-def test_lifecycle_hooks_reach_a_plugin():
-    calls = []
+class LifecycleRecorder:
+    """A plugin object that records every lifecycle hook the engine fires."""
 
-    class Recorder:
-        @hookimpl
-        def sphkit_run_start(self, run):
-            calls.append(("start", run))
+    def __init__(self):
+        self.calls = []
 
-        @hookimpl
-        def sphkit_frame_written(self, run, frame_index, time):
-            calls.append(("frame", frame_index, time))
+    @hookimpl
+    def sphkit_run_start(self, run):
+        self.calls.append(("run_start", run))
 
-        @hookimpl
-        def sphkit_run_end(self, run, summary):
-            calls.append(("end", summary))
+    @hookimpl
+    def sphkit_step_done(self, run, step, time, dt):
+        self.calls.append(("step_done", run, step, time, dt))
 
-    pm = make_plugin_manager(load_entry_points=False, extra_plugins=[Recorder()])
-    pm.hook.sphkit_run_start(run="r")
-    pm.hook.sphkit_frame_written(run="r", frame_index=3, time=0.5)
-    pm.hook.sphkit_run_end(run="r", summary={"steps": 1})
-    assert calls == [("start", "r"), ("frame", 3, 0.5), ("end", {"steps": 1})]
+    @hookimpl
+    def sphkit_frame_written(self, run, frame_index, time):
+        self.calls.append(("frame_written", run, frame_index, time))
+
+    @hookimpl
+    def sphkit_run_end(self, run, summary):
+        self.calls.append(("run_end", run, summary))
+
+
+def test_engine_fires_the_lifecycle_hooks(tmp_path):
+    """A plugin registered with the engine's plugin manager sees run_start once, step_done
+    after every step (step 1, 2, … at increasing times), frame_written once per frame and
+    run_end once, last, with the run's summary."""
+    from sphkit.config import load_config
+    from sphkit.engine import Simulation
+
+    recorder = LifecycleRecorder()
+    pm = make_plugin_manager(extra_plugins=[recorder])
+    cfg = load_config(DAM_BREAK, ["case.dx=0.05", "integrator.t_end=0.01", "output.every=0.005",
+                                  "run.progress=false", "run.threads=1"])
+    sim = Simulation(cfg, tmp_path / "hooks.nc", plugin_manager=pm)
+    assert recorder.calls == []  # building the run fires nothing
+    summary = sim.run(progress=False)
+
+    calls = recorder.calls
+    assert all(c[1] is sim for c in calls)
+    kinds = [c[0] for c in calls]
+    assert kinds.count("run_start") == 1 and kinds[0] == "run_start"
+    assert kinds.count("run_end") == 1 and kinds[-1] == "run_end"
+    assert calls[-1][2] is summary
+
+    steps = [c for c in calls if c[0] == "step_done"]
+    assert summary["steps"] >= 2 and len(steps) == summary["steps"]
+    assert [c[2] for c in steps] == list(range(1, summary["steps"] + 1))
+    times = [c[3] for c in steps]
+    assert all(b > a for a, b in zip(times, times[1:])) and times[0] > 0.0
+    assert all(c[4] > 0.0 for c in steps)
+    assert sum(c[4] for c in steps) == pytest.approx(times[-1], rel=1e-12)
+    assert times[-1] == summary["t_end"] == pytest.approx(0.01, rel=1e-12)
+
+    frames = [c for c in calls if c[0] == "frame_written"]
+    assert summary["frames"] == 3 and len(frames) == summary["frames"]
+    assert [c[2] for c in frames] == list(range(summary["frames"]))
+    # frame 0 (t = 0) follows run_start; every other frame follows the step that reached its time
+    assert kinds[1] == "frame_written" and frames[0][3] == 0.0
+    for i, c in enumerate(calls):
+        if c[0] == "frame_written" and c[2] > 0:
+            assert calls[i - 1][0] == "step_done" and calls[i - 1][3] == c[3]
+    assert [c[3] for c in frames[1:]] == pytest.approx([0.005, 0.01], rel=1e-12)
 
 
 def test_a_misspelled_hook_is_refused():

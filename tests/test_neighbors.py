@@ -1,8 +1,10 @@
-"""The counting-sort cell list (sphkit.neighbors) against a brute-force neighbour search.
+"""The counting-sort cell list (sphkit.neighbors) against a brute-force neighbour search, in
+2-D and 3-D.
 
 Every test builds a :class:`ParticleArrays`, sorts it with :meth:`CellList.build` and compares
-``neighbour_pairs`` (mapped back to permanent ids through ``pid``) with the set of ordered
-pairs {(i, j): i ≠ j, |x_i − x_j| < r} over the particles that are still in the box.
+``neighbour_pairs`` / ``neighbour_pairs_3d`` (mapped back to permanent ids through ``pid``)
+with the set of ordered pairs {(i, j): i ≠ j, |x_i − x_j| < r} over the particles that are
+still in the box.
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from sphkit.neighbors import ROUNDING_MARGIN, CellGrid, CellList, neighbour_pairs
+from sphkit.neighbors import ROUNDING_MARGIN, CellGrid, CellList, neighbour_pairs, neighbour_pairs_3d
 from sphkit.particles import DUMMY, FLUID, INACTIVE, LOST, ParticleArrays
 
 # --------------------------------------------------------------------------------------------
@@ -22,11 +24,12 @@ from sphkit.particles import DUMMY, FLUID, INACTIVE, LOST, ParticleArrays
 
 
 def make_particles(pos, tag=None) -> ParticleArrays:
-    """Particles at ``pos`` (2, n), all FLUID unless ``tag`` is given, with pid and a 'rho'
-    array equal to the pid (as float) so that the permutation can be checked."""
-    pos = np.ascontiguousarray(np.asarray(pos, dtype=np.float64).reshape(2, -1))
+    """Particles at ``pos`` (d, n), d = 2 or 3, all FLUID unless ``tag`` is given, with pid and
+    a 'rho' array equal to the pid (as float) so that the permutation can be checked."""
+    pos = np.ascontiguousarray(np.asarray(pos, dtype=np.float64))
+    assert pos.ndim == 2 and pos.shape[0] in (2, 3)
     n = pos.shape[1]
-    pa = ParticleArrays(dim=2, n=n)
+    pa = ParticleArrays(dim=pos.shape[0], n=n)
     pa.add("pos", pos.copy())
     pa.add("tag", np.full(n, FLUID, np.int8) if tag is None else np.asarray(tag, np.int8).copy())
     pa.add("pid", np.arange(n, dtype=np.int64))
@@ -40,14 +43,17 @@ def brute_force_pairs(pos, ids, r) -> set[tuple[int, int]]:
     if ids.size == 0:
         return set()
     p = pos[:, ids]
-    d2 = (p[0][:, None] - p[0][None, :]) ** 2 + (p[1][:, None] - p[1][None, :]) ** 2
+    d2 = sum((p[a][:, None] - p[a][None, :]) ** 2 for a in range(p.shape[0]))
     ii, jj = np.nonzero(d2 < r * r)
     keep = ii != jj
     return set(zip(ids[ii[keep]].tolist(), ids[jj[keep]].tolist()))
 
 
 def cell_list_pairs(pa, cells, grid, r) -> set[tuple[int, int]]:
-    i, j = neighbour_pairs(pa.pos, pa.cell, cells.cell_start, grid.ncx, r)
+    if grid.dim == 3:
+        i, j = neighbour_pairs_3d(pa.pos, pa.cell, cells.cell_start, grid.ncx, grid.ncy, r)
+    else:
+        i, j = neighbour_pairs(pa.pos, pa.cell, cells.cell_start, grid.ncx, r)
     pid = pa.pid
     pairs = list(zip(pid[i].tolist(), pid[j].tolist()))
     assert len(pairs) == len(set(pairs)), "neighbour_pairs returned a pair twice"
@@ -60,6 +66,16 @@ def build(pos, lo, hi, r, tag=None):
     cells = CellList(grid, pa.n)
     lost = cells.build(pa)
     return grid, pa, cells, lost
+
+
+def key_to_cell(key, grid) -> list[np.ndarray]:
+    """Padded cell indices (cx, cy[, cz]) of ``key``: 2-D key = cy·ncx + cx, 3-D key =
+    (cz·ncy + cy)·ncx + cx (interior cells are 1 … nc − 2)."""
+    row, cx = np.divmod(key, grid.ncx)
+    if grid.dim == 2:
+        return [cx, row]
+    cz, cy = np.divmod(row, grid.ncy)
+    return [cx, cy, cz]
 
 
 def check_sorted_state(pa, cells, grid, pos0, tag_after):
@@ -77,13 +93,13 @@ def check_sorted_state(pa, cells, grid, pos0, tag_after):
     assert np.all(pa.cell[excluded] == sentinel)
     # every included particle's key is the cell its position lies in (interior only)
     inc = pa.cell != sentinel
-    cy, cx = np.divmod(pa.cell[inc], grid.ncx)
-    assert np.all((cx >= 1) & (cx <= grid.ncx - 2) & (cy >= 1) & (cy <= grid.ncy - 2))
-    x, y = pa.pos[0, inc], pa.pos[1, inc]
+    counts = (grid.ncx, grid.ncy, grid.ncz)
     s = grid.cell_size
     tol = 1e-9 * s
-    assert np.all(x >= grid.lo[0] + (cx - 1) * s - tol) and np.all(x <= grid.lo[0] + cx * s + tol)
-    assert np.all(y >= grid.lo[1] + (cy - 1) * s - tol) and np.all(y <= grid.lo[1] + cy * s + tol)
+    for a, c in enumerate(key_to_cell(pa.cell[inc], grid)):
+        assert np.all((c >= 1) & (c <= counts[a] - 2)), f"key outside the interior along axis {a}"
+        x = pa.pos[a, inc]
+        assert np.all(x >= grid.lo[a] + (c - 1) * s - tol) and np.all(x <= grid.lo[a] + c * s + tol)
     # cell_start: bucket c is exactly the particles whose key is c
     cs = cells.cell_start
     assert cs.shape == (grid.ncells + 2,)
@@ -110,6 +126,29 @@ def test_grid_covers_box_with_cells_no_smaller_than_radius(lo, hi, r):
     assert g.ncx - 2 == max(1, math.ceil((hi[0] - lo[0]) / side))
     assert g.ncy - 2 == max(1, math.ceil((hi[1] - lo[1]) / side))
     assert g.ncells == g.ncx * g.ncy
+    assert g.ncz == 1 and g.dim == 2 and len(g.hi) == 2
+
+
+@pytest.mark.parametrize("lo,hi,r", [((0.0, 0.0, 0.0), (1.0, 1.0, 1.0), 0.25),
+                                     ((-1.5, 2.0, -0.3), (2.3, 2.7, 0.2), 0.3),
+                                     ((0.0, 0.0, 0.0), (0.1, 0.1, 0.1), 1.0),
+                                     ((0.0, 0.0, 0.0), (0.6, 0.3, 0.9), 0.1)])
+def test_grid_3d_covers_box_with_ghost_layers_in_z(lo, hi, r):
+    g = CellGrid.covering(lo, hi, r)
+    assert g.dim == 3 and g.lo == lo
+    assert g.cell_size >= r * (1.0 + 0.5 * ROUNDING_MARGIN)
+    assert len(g.hi) == 3 and all(g.hi[a] >= hi[a] - 1e-12 for a in range(3))
+    side = r * (1.0 + ROUNDING_MARGIN)
+    for a, nc in enumerate((g.ncx, g.ncy, g.ncz)):
+        assert nc - 2 == max(1, math.ceil((hi[a] - lo[a]) / side))
+    assert g.ncells == g.ncx * g.ncy * g.ncz
+
+
+@pytest.mark.parametrize("lo,hi", [((0.0,), (1.0,)), ((0.0, 0.0), (1.0, 1.0, 1.0)),
+                                   ((0.0, 0.0, 0.0, 0.0), (1.0, 1.0, 1.0, 1.0))])
+def test_grid_rejects_other_dimensions(lo, hi):
+    with pytest.raises(ValueError, match="2- or 3-tuples"):
+        CellGrid.covering(lo, hi, 0.25)
 
 
 # --------------------------------------------------------------------------------------------
@@ -117,17 +156,17 @@ def test_grid_covers_box_with_cells_no_smaller_than_radius(lo, hi, r):
 
 
 @st.composite
-def scenes(draw):
-    lo = (draw(st.floats(-10, 10)), draw(st.floats(-10, 10)))
-    w = (draw(st.floats(0.05, 5.0)), draw(st.floats(0.05, 5.0)))
-    hi = (lo[0] + w[0], lo[1] + w[1])
+def scenes(draw, dim=2):
+    lo = tuple(draw(st.floats(-10, 10)) for _ in range(dim))
+    w = tuple(draw(st.floats(0.05, 5.0)) for _ in range(dim))
+    hi = tuple(lo[a] + w[a] for a in range(dim))
     r = draw(st.floats(0.02, 1.2)) * max(w)
     grid = CellGrid.covering(lo, hi, r)
     n = draw(st.integers(1, 400))
     s = grid.cell_size
 
     def coord(axis):
-        lo_a, ncell = grid.lo[axis], (grid.ncx, grid.ncy)[axis] - 2
+        lo_a, ncell = grid.lo[axis], (grid.ncx, grid.ncy, grid.ncz)[axis] - 2
         span = ncell * s
         return st.one_of(
             # anywhere in (and a little around) the grid interior
@@ -138,19 +177,17 @@ def scenes(draw):
             st.floats(0.0, 1.0, exclude_max=True).map(lambda u: lo_a + u * span),
         )
 
-    xs = draw(st.lists(coord(0), min_size=n, max_size=n))
-    ys = draw(st.lists(coord(1), min_size=n, max_size=n))
+    cs = [draw(st.lists(coord(a), min_size=n, max_size=n)) for a in range(dim)]
     # coincident points: repeat some earlier ones
     dup = draw(st.lists(st.integers(0, n - 1), max_size=min(n, 20)))
     for k, src in enumerate(dup):
         if k + 1 < n:
-            xs[-1 - k], ys[-1 - k] = xs[src], ys[src]
-    return lo, hi, r, np.array([xs, ys], dtype=np.float64)
+            for c in cs:
+                c[-1 - k] = c[src]
+    return lo, hi, r, np.array(cs, dtype=np.float64)
 
 
-@settings(deadline=None, max_examples=150, suppress_health_check=[HealthCheck.too_slow])
-@given(scenes())
-def test_cell_list_equals_brute_force(scene):
+def _cell_list_equals_brute_force(scene):
     lo, hi, r, pos = scene
     grid, pa, cells, lost = build(pos, lo, hi, r)
     n = pos.shape[1]
@@ -158,11 +195,10 @@ def test_cell_list_equals_brute_force(scene):
     kept = set(np.nonzero(tag_after != LOST)[0].tolist())
 
     # which particles may be kept: below lo → lost (exactly); clearly inside → kept
-    x, y = pos
-    ghi = grid.hi
-    below = (x < grid.lo[0]) | (y < grid.lo[1])
-    above = (x > ghi[0] + 1e-9 * grid.cell_size) | (y > ghi[1] + 1e-9 * grid.cell_size)
-    inside = ~below & (x < ghi[0] - 1e-9 * grid.cell_size) & (y < ghi[1] - 1e-9 * grid.cell_size)
+    ghi, tol = grid.hi, 1e-9 * grid.cell_size
+    below = np.any([pos[a] < grid.lo[a] for a in range(grid.dim)], axis=0)
+    above = np.any([pos[a] > ghi[a] + tol for a in range(grid.dim)], axis=0)
+    inside = ~below & np.all([pos[a] < ghi[a] - tol for a in range(grid.dim)], axis=0)
     assert not (kept & set(np.nonzero(below | above)[0].tolist())), "a point outside the box was kept"
     assert set(np.nonzero(inside)[0].tolist()) <= kept, "a point inside the box was marked lost"
     assert lost == n - len(kept)
@@ -171,16 +207,24 @@ def test_cell_list_equals_brute_force(scene):
     assert cell_list_pairs(pa, cells, grid, r) == brute_force_pairs(pos, kept, r)
 
 
-@settings(deadline=None, max_examples=40)
-@given(scenes(), st.randoms(use_true_random=False))
-def test_rebuild_after_moving_particles(scene, rnd):
-    """A second build of the same CellList (the engine's every-step path) is still exact, and
-    every array — including two float arrays of the same shape — follows the permutation."""
+@settings(deadline=None, max_examples=150, suppress_health_check=[HealthCheck.too_slow])
+@given(scenes())
+def test_cell_list_equals_brute_force(scene):
+    _cell_list_equals_brute_force(scene)
+
+
+@settings(deadline=None, max_examples=150, suppress_health_check=[HealthCheck.too_slow])
+@given(scenes(dim=3))
+def test_cell_list_3d_equals_brute_force(scene):
+    _cell_list_equals_brute_force(scene)
+
+
+def _rebuild_after_moving_particles(scene, rnd):
     lo, hi, r, pos = scene
     grid = CellGrid.covering(lo, hi, r)
     pa = make_particles(pos)
     pa.add("p", -np.arange(pa.n, dtype=np.float64))
-    pa.add("vel", np.vstack([np.arange(pa.n), 2.0 * np.arange(pa.n)]).astype(np.float64))
+    pa.add("vel", np.vstack([(a + 1.0) * np.arange(pa.n) for a in range(pa.dim)]))
     cells = CellList(grid, pa.n)
     lost1 = cells.build(pa)
     # move every particle to a shuffled position of the original set (in id order)
@@ -193,10 +237,25 @@ def test_rebuild_after_moving_particles(scene, rnd):
     kept = set(np.nonzero(tag_after != LOST)[0].tolist())
     assert lost1 + lost2 == pa.n - len(kept)
     np.testing.assert_array_equal(pa.p, -pa.pid.astype(np.float64))
-    np.testing.assert_array_equal(pa.vel[0], pa.pid.astype(np.float64))
-    np.testing.assert_array_equal(pa.vel[1], 2.0 * pa.pid)
+    for a in range(pa.dim):
+        np.testing.assert_array_equal(pa.vel[a], (a + 1.0) * pa.pid)
     check_sorted_state(pa, cells, grid, new_pos, tag_after)
     assert cell_list_pairs(pa, cells, grid, r) == brute_force_pairs(new_pos, kept, r)
+
+
+@settings(deadline=None, max_examples=40)
+@given(scenes(), st.randoms(use_true_random=False))
+def test_rebuild_after_moving_particles(scene, rnd):
+    """A second build of the same CellList (the engine's every-step path) is still exact, and
+    every array — including two float arrays of the same shape — follows the permutation."""
+    _rebuild_after_moving_particles(scene, rnd)
+
+
+@settings(deadline=None, max_examples=40)
+@given(scenes(dim=3), st.randoms(use_true_random=False))
+def test_rebuild_3d_after_moving_particles(scene, rnd):
+    """test_rebuild_after_moving_particles in 3-D."""
+    _rebuild_after_moving_particles(scene, rnd)
 
 
 # --------------------------------------------------------------------------------------------
@@ -332,3 +391,104 @@ def test_single_particle_and_build_return_types():
     i, j = neighbour_pairs(pa.pos, pa.cell, cells.cell_start, grid.ncx, 0.5)
     assert i.size == 0 and j.size == 0
     assert pa.cell.dtype == np.int64
+
+
+# --------------------------------------------------------------------------------------------
+# explicit 3-D cases
+
+
+def test_3d_keys_follow_the_formula():
+    """key = ((cz + 1)·ncy + cy + 1)·ncx + cx + 1 for interior cell (cx, cy, cz); the sentinel
+    is ncx·ncy·ncz."""
+    lo, hi, r = (0.0, 0.0, 0.0), (1.0, 0.5, 0.75), 0.25
+    grid = CellGrid.covering(lo, hi, r)
+    assert (grid.ncx, grid.ncy, grid.ncz) == (6, 4, 5)
+    cells = [(0, 0, 0), (3, 0, 0), (0, 1, 0), (0, 0, 2), (2, 1, 1), (3, 1, 2)]
+    pos = np.array([[(c + 0.5) * 0.25 for c in cell] for cell in cells]).T
+    grid, pa, cl, lost = build(pos, lo, hi, r)
+    assert lost == 0
+    key = pa.cell[np.argsort(pa.pid)]
+    want = [((cz + 1) * grid.ncy + cy + 1) * grid.ncx + cx + 1 for cx, cy, cz in cells]
+    np.testing.assert_array_equal(key, want)
+    assert grid.ncells == 6 * 4 * 5
+
+
+@pytest.mark.parametrize("lo", [(0.0, 0.0, 0.0), (-0.5, 0.25, -1.0)])
+def test_3d_points_on_cell_edges(lo):
+    """A 8³ lattice of spacing r/2 (points on cell edges and at half-cells): each interior
+    site has 26 neighbours closer than r (the 3×3×3 block; the axis neighbours at 2·(r/2) = r
+    are excluded by the strict <)."""
+    r = 0.25
+    hi = tuple(v + 1.0 for v in lo)
+    k = np.arange(0, 8) * 0.125
+    X, Y, Z = np.meshgrid(lo[0] + k, lo[1] + k, lo[2] + k, indexing="ij")
+    pos = np.vstack([X.ravel(), Y.ravel(), Z.ravel()])
+    grid, pa, cells, lost = build(pos, lo, hi, r)
+    assert (grid.ncx, grid.ncy, grid.ncz) == (6, 6, 6) and lost == 0
+    got = cell_list_pairs(pa, cells, grid, r)
+    assert got == brute_force_pairs(pos, range(pos.shape[1]), r)
+    centre = (3 * 8 + 3) * 8 + 3
+    assert sum(1 for (i, _) in got if i == centre) == 26
+    check_sorted_state(pa, cells, grid, pos, np.full(pos.shape[1], FLUID))
+
+
+def test_3d_pairs_across_every_neighbour_cell():
+    """One particle at the centre of an interior cell and one just across each of the 26
+    faces, edges and corners of that cell: all 26 pairs are found, and none with particles two
+    cells away."""
+    lo, hi, r = (0.0, 0.0, 0.0), (1.0, 1.0, 1.0), 0.25
+    s = CellGrid.covering(lo, hi, r).cell_size
+    c = np.array([1.5, 1.5, 1.5]) * s  # centre of interior cell (1, 1, 1)
+    offs = [np.array([dx, dy, dz]) for dx in (-1, 0, 1) for dy in (-1, 0, 1) for dz in (-1, 0, 1)
+            if (dx, dy, dz) != (0, 0, 0)]
+    near = [c + o * 0.5 * s * 1.001 for o in offs]  # just across the face/edge/corner
+    far = [c + o * 2.0 * s for o in offs[:3]]
+    pos = np.array([c, *near, *far]).T
+    r_pair = 0.5 * s * 1.001 * math.sqrt(3) * 1.0001
+    grid, pa, cells, lost = build(pos, lo, hi, r)
+    got = cell_list_pairs(pa, cells, grid, r_pair)
+    assert {j for (i, j) in got if i == 0} == set(range(1, 27))
+    assert got == brute_force_pairs(pos, range(pos.shape[1]), r_pair)
+
+
+def test_3d_point_at_lo_is_kept_and_at_hi_is_lost():
+    lo, hi, r = (0.0, 0.0, 0.0), (1.0, 1.0, 1.0), 0.25
+    gx, gy, gz = CellGrid.covering(lo, hi, r).hi
+    pos = np.array([[0.0, gx, 0.5, 0.5, 0.5],
+                    [0.0, 0.5, gy, 0.5, 0.5],
+                    [0.0, 0.5, 0.5, gz, 0.5]])
+    grid, pa, cells, lost = build(pos, lo, hi, r)
+    np.testing.assert_array_equal(pa.tag[np.argsort(pa.pid)], [FLUID, LOST, LOST, LOST, FLUID])
+    assert lost == 3
+    assert pa.cell[pa.pid == 0][0] == (1 * grid.ncy + 1) * grid.ncx + 1
+
+
+def test_3d_points_outside_nan_and_non_fluid():
+    """Outside along any axis (z included), NaN or ±inf in any coordinate: a fluid particle
+    becomes LOST (counted once); a DUMMY outside keeps its tag; INACTIVE/LOST are excluded and
+    not counted. Excluded particles get the sentinel key ncells and sort last."""
+    lo, hi, r = (0.0, 0.0, 0.0), (1.0, 1.0, 1.0), 0.25
+    nan, inf = float("nan"), float("inf")
+    pos = np.array([[0.5, 0.52, 0.5, 0.5, 0.5, 0.5, -0.01, 0.5, 0.5, 0.54, 0.56],
+                    [0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 1.5, 0.5, 0.5, 0.5],
+                    [0.5, 0.5, -1e-300, 7.0, nan, inf, 0.5, 0.5, 1.5, 0.5, 0.5]])
+    tag = np.array([FLUID, FLUID, FLUID, FLUID, FLUID, FLUID, FLUID, FLUID, DUMMY, INACTIVE, LOST], np.int8)
+    grid, pa, cells, lost = build(pos, lo, hi, r, tag=tag)
+    assert lost == 6
+    want = tag.copy()
+    want[2:8] = LOST
+    np.testing.assert_array_equal(pa.tag[np.argsort(pa.pid)], want)
+    assert set(pa.pid[-9:].tolist()) == set(range(2, 11))
+    assert np.all(pa.cell[-9:] == grid.ncells)
+    assert cell_list_pairs(pa, cells, grid, r) == {(0, 1), (1, 0)}
+    assert cells.build(pa) == 0
+
+
+def test_3d_grid_with_a_single_interior_cell():
+    rng = np.random.default_rng(3)
+    lo, hi, r = (0.0, 0.0, 0.0), (0.8, 0.5, 0.3), 1.0
+    pos = rng.random((3, 120)) * np.array([[0.8], [0.5], [0.3]])
+    grid, pa, cells, lost = build(pos, lo, hi, r)
+    assert (grid.ncx, grid.ncy, grid.ncz) == (3, 3, 3) and grid.ncells == 27
+    assert lost == 0 and np.all(pa.cell == 13)  # ((0+1)·3 + 0+1)·3 + 0+1
+    assert cell_list_pairs(pa, cells, grid, r) == brute_force_pairs(pos, range(120), r)

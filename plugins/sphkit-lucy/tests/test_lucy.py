@@ -5,7 +5,10 @@ import pytest
 
 from sphkit.physics.kernels import WendlandC2
 from sphkit.testing.kernels import run_all_checks
-from sphkit_lucy import LucyKernel
+
+LucyKernel = pytest.importorskip(
+    "sphkit_lucy", reason="sphkit-lucy is not installed (pip install -e plugins/sphkit-lucy)"
+).LucyKernel
 
 
 def test_run_all_checks():

@@ -5,8 +5,9 @@
 # particles), to T = t √(2g/L) = 8 (L = 1 m). Validated by tests/validation/test_paper_method.py;
 # numbers in docs/validation.md.
 #
-# Every boundary parameter the validation relies on is set explicitly (the defaults of
-# coupled_dynamic are being revised).
+# Every boundary parameter the validation relies on is set explicitly (the values equal the
+# coupled_dynamic defaults: layers auto, cut-off Δd = 0.5 dx, repulsive row spacing 0.5 dx,
+# dummy fields by continuity, clamp at ρ0), so the validated setup does not follow a default.
 extends: dam_break.yaml
 name: dam_break_paper_method
 case:           {kind: dam_break_2d, dx: 0.01, column: [1.0, 2.0], tank: [4.0, 3.0]}

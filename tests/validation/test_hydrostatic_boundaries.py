@@ -1,5 +1,5 @@
 """Hydrostatic tank at t = 20 √(H/g) for every boundary model × gradient corrector
-(issue: boundary models; Adami, Hu & Adams 2012 §6; ``reference/physics.md`` §2(c)).
+(Adami, Hu & Adams 2012, J. Comput. Phys. 231:7057, §6; ``docs/physics.md`` §8 and §11).
 
 Still water of depth H = 0.5 m in a 1 m wide tank (``configs/hydrostatic_tank.yaml``: Wendland
 C2, h = 2 dx, dx = 0.02 m, Tait γ = 7, c0 = 10 √(gH), α = 0.1, predictor–corrector) starts
@@ -9,7 +9,7 @@ p = ρ0 g (H − y) in units of ρ0 g H: L1 and L∞ over the *interior* (fluid 
 below the surface (the rows next to the walls included), the maximum speed and the drift of
 the free surface (``sphkit.analysis.metrics.hydrostatic_errors``).
 
-Asserted (the issue's requirement): ``dummy`` with ``adami`` pressure and ``coupled_dynamic``
+Asserted: ``dummy`` with ``adami`` pressure and ``coupled_dynamic``
 (both dummy-field modes) keep L∞ interior < 3 %, with and without KGC; every run is stable
 (no guard stop, no particle lost). The other models are reported only. To fit the file in
 about 6 minutes on 2 cores, the KGC column is run for the asserted models and plain dummy

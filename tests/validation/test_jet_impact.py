@@ -1,4 +1,4 @@
-"""Jet impact on a flat wall for every boundary model (issue: boundary models).
+"""Jet impact on a flat wall for every boundary model (``docs/physics.md`` §8).
 
 A 30 mm × 15 mm water slab at U = 18 m/s hits the floor (face y = 0) with dx = 0.75 mm and
 c0 = 180 m/s (``configs/jet_impact.yaml``), and runs to 1.5 ms after contact. Monitored after
@@ -17,8 +17,9 @@ import numpy as np
 import pytest
 
 from sphkit.config import load_config
-from sphkit.engine import Simulation
+from sphkit.engine import RunAborted, Simulation
 from sphkit.particles import DUMMY, FLUID, LOST, REPULSIVE
+from sphkit.plugins import hookimpl, make_plugin_manager
 
 CONFIG = Path(__file__).parents[2] / "configs" / "jet_impact.yaml"
 
@@ -33,67 +34,85 @@ MODELS = {
 NO_CROSSING = ("dummy_continuity", "dummy_adami", "coupled_dynamic", "coupled_dynamic_interpolate")
 
 
-def run_monitored(boundary: str, out: Path) -> dict:
-    """Step the jet impact to ``integrator.t_end`` like :meth:`Simulation.run` (same time-step
-    rule and guards), recording the impact figures after every step."""
-    cfg = load_config(CONFIG, [f"boundary={boundary}", f"output.path={out}", "run.progress=false"])
-    sim = Simulation(cfg)
-    s, integ, case = sim.scales, sim.integrator, cfg.case
-    t_end = integ.t_end
-    t_contact = case.impact_time()
-    W = case.tank[0]
-    crossed = np.zeros(sim.n_fluid, dtype=bool)  # by permanent id (fluid ids are 0 … n_fluid−1)
-    closest = np.inf
-    side = np.inf
-    rho_err, t_rho = 0.0, 0.0
-    p_wall, t_wall = 0.0, 0.0
-    p_near = 0.0
-    reason = None
-    st = sim.stats()
-    while sim.t < t_end * (1 - 1e-12):
-        dt = min(integ.time_step(s.h, s.c0, st.vmax, st.amax, s.nu), t_end - sim.t)
-        integ.step(sim, dt)
-        sim.t += dt
-        sim.step_count += 1
-        sim.after_step()
-        st = sim.stats()
-        pa = sim.particles
+class ImpactMonitor:
+    """A plugin that records the impact figures after every step of a jet-impact run
+    (``sphkit_step_done``), and the run's summary (``sphkit_run_end``)."""
+
+    def __init__(self):
+        self.summary = None
+
+    @hookimpl
+    def sphkit_run_start(self, run):
+        self.rho0, self.dx = run.scales.rho0, run.scales.dx
+        self.W = run.config.case.tank[0]
+        self.crossed = np.zeros(run.n_fluid, dtype=bool)  # by permanent id (fluid: 0 … n_fluid−1)
+        self.closest = np.inf  # lowest fluid y [m]
+        self.side = np.inf  # least fluid distance from a side wall [m]
+        self.rho_err, self.t_rho = 0.0, 0.0
+        self.p_wall, self.t_wall = 0.0, 0.0
+        self.p_near = 0.0
+
+    @hookimpl
+    def sphkit_step_done(self, run, step, time, dt):
+        pa = run.particles
         fl = pa.tag == FLUID
         x, y = pa.pos[0, fl], pa.pos[1, fl]
-        crossed[pa.pid[fl][y < 0.0]] = True
-        closest = min(closest, float(y.min()))
-        side = min(side, float(x.min()), float(W - x.max()))
-        e = float(np.abs(pa.rho[fl] / s.rho0 - 1.0).max())
-        if e > rho_err:
-            rho_err, t_rho = e, sim.t
+        self.crossed[pa.pid[fl][y < 0.0]] = True
+        self.closest = min(self.closest, float(y.min()))
+        self.side = min(self.side, float(x.min()), float(self.W - x.max()))
+        e = float(np.abs(pa.rho[fl] / self.rho0 - 1.0).max())
+        if e > self.rho_err:
+            self.rho_err, self.t_rho = e, time
         wall = (pa.tag == DUMMY) | (pa.tag == REPULSIVE)
         # p of the last evaluation (the mid-step state for the predictor–corrector)
-        floor = wall & (np.abs(pa.pos[1]) <= 0.5 * s.dx + 1e-12) & (pa.pos[0] > 0) & (pa.pos[0] < W)
+        floor = (wall & (np.abs(pa.pos[1]) <= 0.5 * self.dx + 1e-12) & (pa.pos[0] > 0)
+                 & (pa.pos[0] < self.W))
         if floor.any():
             pm = float(pa.p[floor].max())
-            if pm > p_wall:
-                p_wall, t_wall = pm, sim.t
-        near = fl & (pa.pos[1] < 1.5 * s.dx)
+            if pm > self.p_wall:
+                self.p_wall, self.t_wall = pm, time
+        near = fl & (pa.pos[1] < 1.5 * self.dx)
         if near.any():
-            p_near = max(p_near, float(pa.p[near].max()))
-        reason = sim.check(st)
-        if reason:
-            break
+            self.p_near = max(self.p_near, float(pa.p[near].max()))
+
+    @hookimpl
+    def sphkit_run_end(self, run, summary):
+        self.summary = summary
+
+
+def run_monitored(boundary: str, out: Path) -> dict:
+    """Run the jet impact to ``integrator.t_end`` with :meth:`Simulation.run`, recording the
+    impact figures after every step through :class:`ImpactMonitor`.
+
+    One output frame at t_end (``output.every`` = t_end), so that every step is the one the
+    integrator's time-step rule gives (no step is shortened to land on an output time)."""
+    overrides = [f"boundary={boundary}", f"output.path={out}", "run.progress=false"]
+    t_end = load_config(CONFIG, overrides).integrator.t_end
+    cfg = load_config(CONFIG, [*overrides, f"output.every={t_end!r}"])
+    monitor = ImpactMonitor()
+    sim = Simulation(cfg, plugin_manager=make_plugin_manager(extra_plugins=[monitor]))
+    s, case = sim.scales, cfg.case
+    t_contact = case.impact_time()
+    try:
+        sim.run(progress=False)
+    except RunAborted:
+        pass  # the reason is in the summary
+    m = monitor
     has_wall_p = bool(np.any(sim.particles.tag == DUMMY))
     return {
-        "stopped": reason,
-        "steps": sim.step_count,
-        "t_end": sim.t,
+        "stopped": m.summary["stopped"],
+        "steps": m.summary["steps"],
+        "t_end": m.summary["t_end"],
         "t_contact": t_contact,
-        "crossings": int(crossed.sum()),
+        "crossings": int(m.crossed.sum()),
         "lost": int(np.count_nonzero(sim.particles.tag == LOST)),
-        "closest_dx": closest / s.dx,
-        "side_clearance_dx": side / s.dx,
-        "rho_err": rho_err,
-        "t_rho_us": 1e6 * (t_rho - t_contact),
-        "p_wall": p_wall if has_wall_p else None,
-        "t_wall_us": 1e6 * (t_wall - t_contact),
-        "p_near": p_near,
+        "closest_dx": m.closest / s.dx,
+        "side_clearance_dx": m.side / s.dx,
+        "rho_err": m.rho_err,
+        "t_rho_us": 1e6 * (m.t_rho - t_contact),
+        "p_wall": m.p_wall if has_wall_p else None,
+        "t_wall_us": 1e6 * (m.t_wall - t_contact),
+        "p_near": m.p_near,
         "water_hammer": s.rho0 * s.c0 * case.speed,
     }
 

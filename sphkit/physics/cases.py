@@ -15,7 +15,7 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from sphkit.config.base import Component
-from sphkit.geometry.lattice import fill_rectangle, tank_walls
+from sphkit.geometry.lattice import box_walls, fill_box, fill_rectangle, tank_walls
 from sphkit.plugins import hookimpl
 
 Positive = Annotated[float, Field(gt=0)]
@@ -40,7 +40,7 @@ class CaseGeometry:
 
 
 class Case(Component):
-    """Base of every case."""
+    """Base of every case. ``dim`` is 2 or 3; gravity points along −y in 2-D and −z in 3-D."""
 
     slot: ClassVar[str] = "case"
     dim: ClassVar[int] = 2
@@ -49,7 +49,8 @@ class Case(Component):
     gravity: float = Field(9.81, ge=0, description="gravitational acceleration g, pointing −y [m s-2]")
 
     def gravity_vector(self) -> tuple[float, ...]:
-        return (0.0, -float(self.gravity))
+        """Gravity [m s-2] as a ``dim``-vector: (0, −g) in 2-D, (0, 0, −g) in 3-D."""
+        return (0.0,) * (self.dim - 1) + (-float(self.gravity),)
 
     def expected_speed(self) -> float:
         """Largest speed expected in the flow [m s-1] (sets c0 when ``eos.c0`` is 'auto')."""
@@ -148,6 +149,8 @@ def sphkit_add_components(registry):
     registry.add(DamBreak2D)
     registry.add(HydrostaticTank2D)
     registry.add(JetImpact2D)
+    registry.add(HydrostaticTank3D)
+    registry.add(DamBreak3D)
 
 
 class JetImpact2D(Case):
@@ -209,3 +212,120 @@ class JetImpact2D(Case):
         return CaseGeometry(fluid, walls, wall_tags, (-margin, -margin),
                             (self.tank[0] + margin, 2.0 * self.tank[1]),
                             np.zeros(fluid.shape[1]), np.zeros(walls.shape[1]), fluid_velocity=vel)
+
+
+_GRAVITY_3D = "gravitational acceleration g, pointing −z [m s-2]"
+
+
+class HydrostaticTank3D(Case):
+    """Still water of depth ``depth`` in an open box (the 3-D :class:`HydrostaticTank2D`).
+
+    The tank [length Lx, breadth Ly, height Lz] [m] has inner faces x = 0, x = Lx, y = 0,
+    y = Ly and the floor z = 0; gravity is −z. The water fills [0, Lx] × [0, Ly] × [0, H] on
+    the lattice (i + ½)dx; fluid and wall particles start at the hydrostatic pressure
+    p = ρ0 g (H − z) (depth clipped at 0 above the free surface). Defaults are small (a
+    0.6 × 0.3 × 0.6 m tank, H = 0.4 m: 576 fluid particles at dx = 0.05 m).
+    """
+
+    kind: Literal["hydrostatic_tank_3d"] = "hydrostatic_tank_3d"
+    dim: ClassVar[int] = 3
+    gravity: float = Field(9.81, ge=0, description=_GRAVITY_3D)
+    tank: tuple[Positive, Positive, Positive] = Field(
+        (0.6, 0.3, 0.6), description="tank inner [length x, breadth y, height z] [m]")
+    depth: float = Field(0.4, gt=0, description="water depth H [m]")
+
+    @model_validator(mode="after")
+    def _depth_fits(self):
+        if self.depth > self.tank[2]:
+            raise ValueError(f"depth {self.depth} m exceeds the tank height tank[2] = {self.tank[2]} m")
+        if min(self.tank[0], self.tank[1], self.depth) < 4 * self.dx:
+            raise ValueError(f"dx = {self.dx} m is too coarse for tank {list(self.tank)} m with depth "
+                             f"{self.depth} m (need at least 4 particles across length, breadth and depth)")
+        return self
+
+    def expected_speed(self):
+        return math.sqrt(self.gravity * self.depth)
+
+    def reference_depth(self):
+        return float(self.depth)
+
+    def build(self, wall_layers):
+        dx = self.dx
+        Lx, Ly, Lz = self.tank
+        H = self.depth
+        fluid = fill_box((0.0, 0.0, 0.0), (Lx, Ly, H), dx)
+        walls, wall_tags = box_walls(self.tank, wall_layers)
+        margin = _margin(wall_layers, dx)
+        return CaseGeometry(fluid, walls, wall_tags, (-margin, -margin, -margin),
+                            (Lx + margin, Ly + margin, 2.0 * Lz),
+                            np.clip(H - fluid[2], 0.0, None), np.clip(H - walls[2], 0.0, None))
+
+
+class DamBreak3D(Case):
+    """Water column against the x = 0 wall of an open box (the 3-D :class:`DamBreak2D`).
+
+    Column [width a (x), breadth b (y), height H (z)] and tank [length Lx, breadth Ly,
+    height Lz] [m]; gravity is −z. The column fills [0, a] × [y0, y0 + b] × [0, H], centred
+    across the channel on the lattice: y0 = round((Ly − b)/(2 dx))·dx (0 when b = Ly).
+
+    Defaults: a = 0.1 m, H = 2a = 0.2 m (n² = H/a = 2, as in Martin & Moyce 1952) spanning
+    the whole channel breadth b = Ly = 0.1 m, so the flow is the 2-D one between two side
+    walls and its surge front x(t)/a against t√(2g/a) can be compared with Martin & Moyce;
+    tank 0.4 × 0.1 × 0.3 m (length 4a, height 1.5 H as the 2-D default). ``dx`` is required;
+    4 particles across every column dimension needs dx ≤ 0.025 m for the defaults.
+
+    Initial pressure: hydrostatic p = ρ0 g (H − z) in the column and in the wall particles
+    beside and under it (x < a, and y within the column's breadth or behind a side wall the
+    column touches); 0 elsewhere.
+    """
+
+    kind: Literal["dam_break_3d"] = "dam_break_3d"
+    dim: ClassVar[int] = 3
+    gravity: float = Field(9.81, ge=0, description=_GRAVITY_3D)
+    column: tuple[Positive, Positive, Positive] = Field(
+        (0.1, 0.1, 0.2), description="water column [width x, breadth y, height z] [m]")
+    tank: tuple[Positive, Positive, Positive] = Field(
+        (0.4, 0.1, 0.3), description="tank inner [length x, breadth y, height z] [m]")
+    headroom: Positive | None = Field(
+        None, description="height of open air above the tank walls that belongs to the domain [m]; "
+        "a fluid particle above it is lost. null = 3 × column height (as dam_break_2d)")
+
+    @model_validator(mode="after")
+    def _column_fits(self):
+        over = [f"{axis}: {c} > {t}" for axis, c, t in zip("xyz", self.column, self.tank) if c > t]
+        if over:
+            raise ValueError(f"column {list(self.column)} m does not fit in tank {list(self.tank)} m "
+                             f"({', '.join(over)})")
+        if min(self.column) < 4 * self.dx:
+            raise ValueError(f"dx = {self.dx} m is too coarse for column {list(self.column)} m "
+                             "(need at least 4 particles across width, breadth and height)")
+        return self
+
+    def expected_speed(self):
+        # as DamBreak2D: the free-fall speed √(2gH) of the column height
+        return math.sqrt(2.0 * self.gravity * self.column[2])
+
+    def reference_depth(self):
+        return float(self.column[2])
+
+    def column_y0(self) -> float:
+        """Lower y [m] of the column: centred across the channel, on the lattice."""
+        return round(0.5 * (self.tank[1] - self.column[1]) / self.dx) * self.dx
+
+    def build(self, wall_layers):
+        dx = self.dx
+        a, b, H = self.column
+        Lx, Ly, Lz = self.tank
+        y0 = self.column_y0()
+        fluid = fill_box((0.0, y0, 0.0), (a, b, H), dx)
+        walls, wall_tags = box_walls(self.tank, wall_layers)
+        fluid_depth = np.clip(H - fluid[2], 0.0, None)
+        tol = 1e-9 * dx
+        y_lo = -math.inf if y0 <= tol else y0
+        y_hi = math.inf if y0 + b >= Ly - tol else y0 + b
+        beside = (walls[0] < a) & (walls[1] >= y_lo) & (walls[1] <= y_hi)
+        wall_depth = np.where(beside, np.clip(H - walls[2], 0.0, None), 0.0)
+        margin = _margin(wall_layers, dx)
+        headroom = self.headroom if self.headroom is not None else 3.0 * H
+        return CaseGeometry(fluid, walls, wall_tags, (-margin, -margin, -margin),
+                            (Lx + margin, Ly + margin, Lz + headroom), fluid_depth, wall_depth)

@@ -17,8 +17,9 @@ import yaml
 from numba import njit, prange
 
 from sphkit.neighbors import CellGrid, CellList
-from sphkit.particles import DUMMY, FLUID, LOST, TAG_NAMES
-from sphkit.scheduler import build_plan, initial_particles
+from sphkit.particles import FLUID, LOST, TAG_NAMES
+from sphkit.physics.wcsph import PHASES
+from sphkit.scheduler import build_plan, initial_particles, tag_mode_array
 
 
 #: cells are this fraction larger than the kernel support, so that the cell list of a step's
@@ -36,8 +37,9 @@ class RunAborted(RuntimeError):
 @njit(parallel=True, cache=True, error_model="numpy")
 def fluid_stats(vel, acc, rho, mass, tag):
     """(max |v| [m/s], max |a| [m/s²], min ρ, max ρ, kinetic energy [J], fluid mass, n lost,
-    n non-finite) over fluid particles."""
+    n non-finite) over fluid particles, in any dimension (vel, acc: (d, n))."""
     n = rho.shape[0]
+    dim = vel.shape[0]
     vmax2 = 0.0
     amax2 = 0.0
     rmin = np.inf
@@ -52,8 +54,11 @@ def fluid_stats(vel, acc, rho, mass, tag):
             lost += 1
         if t != FLUID:
             continue
-        v2 = vel[0, i] * vel[0, i] + vel[1, i] * vel[1, i]
-        a2 = acc[0, i] * acc[0, i] + acc[1, i] * acc[1, i]
+        v2 = 0.0
+        a2 = 0.0
+        for c in range(dim):
+            v2 += vel[c, i] * vel[c, i]
+            a2 += acc[c, i] * acc[c, i]
         if not (np.isfinite(v2) and np.isfinite(a2) and np.isfinite(rho[i])):
             bad += 1
             continue
@@ -106,15 +111,19 @@ class Simulation:
         comps = self.plan.components
         self.integrator = comps["integrator"]
         kernel = comps["kernel"]
-        gx, gy = s.gravity
+        self.tag_mode = tag_mode_array(self.plan.terms)
         self.params = {"kp": kernel.params(s.h, s.dim), "ep": comps["eos"].params(s.c0),
-                       "gx": gx, "gy": gy, "ncx": self.grid.ncx, **self.plan.params}
+                       "g": tuple(float(x) for x in s.gravity), "ncx": self.grid.ncx, "ncy": self.grid.ncy,
+                       "tag_mode": self.tag_mode, **self.plan.params}
         ps = self.plan.pass_source
         self._rates = (self.passes.rates_pass, ps.rates_args)
-        self._pre = [(getattr(self.passes, x.func), x.args) for x in ps.extra_passes if x.when == "pre_rates"]
-        self._post = [(getattr(self.passes, x.func), x.args) for x in ps.extra_passes if x.when == "post_rates"]
+        # extra_passes are in phase order (wcsph.check_phase_order)
+        before = PHASES.index("rates")
+        self._pre = [(getattr(self.passes, x.func), x.args) for x in ps.extra_passes
+                     if PHASES.index(x.phase) < before]
+        self._post = [(getattr(self.passes, x.func), x.args) for x in ps.extra_passes if x.phase == "post_rates"]
         self._periodic = [(getattr(self.passes, x.func), x.args, x.every) for x in ps.extra_passes
-                          if x.when == "periodic"]
+                          if x.phase == "filters"]
         self._term_diagnostics = {k: v for t in self.plan.terms for k, v in t.diagnostics.items()}
         self._term_fields = {k: v for t in self.plan.terms for k, v in t.fields.items()}
         self.rho_floor = comps["boundary"].wall_density_floor(s.rho0)

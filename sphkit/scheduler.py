@@ -15,6 +15,7 @@ import numpy as np
 from sphkit.codegen import load_generated
 from sphkit.config.model import SLOTS
 from sphkit.particles import FLUID, TAG_NAMES
+from sphkit.physics.wcsph import MODE_CONTINUITY, MODE_FIXED, MODE_MOVES
 
 
 @dataclass(frozen=True)
@@ -48,7 +49,8 @@ class Plan:
 
     @property
     def params(self) -> dict:
-        """Runtime values of the terms' non-array pass arguments."""
+        """Runtime values of the terms' non-array pass arguments (names are unique across
+        terms: :func:`sphkit.physics.vocabulary.check_terms`)."""
         out = {}
         for t in self.terms:
             out.update(t.params)
@@ -77,7 +79,7 @@ class Plan:
             f"({s.wall_layers} layers)",
             "step plan:",
         ]
-        lines += [f"  {i + 1}. {name}: {what}" for i, (name, what) in enumerate(self.stages)]
+        lines += [f"  {i + 1}. [{phase}] {name}: {what}" for i, (phase, name, what) in enumerate(self.stages)]
         return "\n".join(lines)
 
 
@@ -106,22 +108,54 @@ def build_plan(config) -> Plan:
         dt0=integ.time_step(h, c0, 0.0, math.hypot(*g), nu),
     )
     geometry = case.build(boundary.wall_layers(support, dx))
-    terms = [t for slot in SLOTS for t in comps[slot].wcsph_terms(scales)]
+    terms = []
+    for slot in SLOTS:
+        for t in comps[slot].wcsph_terms(scales):
+            t.component = f"{slot}={comps[slot].kind}"
+            terms.append(t)
     pass_source = generate(comps, dim, terms)
-    stages = [("neighbours", f"cell list (cells ≥ {support:g} m) by counting sort; particles reordered by cell")]
+    cells = "27" if dim == 3 else "9"
+    stages = [("neighbours", "neighbours",
+               f"cell list (cells ≥ {support:g} m, {cells} per search) by counting sort; particles reordered by cell")]
     stages += pass_source.passes
+    moves = sorted(TAG_NAMES[t] for t, m in tag_modes(terms).items() if m == MODE_MOVES)
+    dens = sorted(TAG_NAMES[t] for t, m in tag_modes(terms).items() if m == MODE_CONTINUITY)
     stages.append((
-        "integrate", f"{integ.kind}: {integ.evaluations_per_step} rate evaluation(s) per step, "
+        "integrate", integ.kind, f"{integ.evaluations_per_step} rate evaluation(s) per step, "
         + (f"fixed dt = {integ.dt:g} s" if integ.dt else
            f"adaptive dt (cfl {integ.cfl}, force {integ.force_factor}"
-           + (f", viscous {integ.viscous_factor}" if nu > 0 else "") + ")"),
+           + (f", viscous {integ.viscous_factor}" if nu > 0 else "") + ")")
+        + f"; moves {', '.join(moves)}" + (f"; density of {', '.join(dens)}" if dens else ""),
     ))
     if boundary.wall_density_floor(eos.rho0) > -math.inf:
-        stages.append(("wall clamp", "wall density kept ≥ ρ0 after each update"))
-    stages += [(ps.name, f"after every {ps.every} steps (fresh neighbour build + pressure): {ps.description}")
-               for ps in pass_source.extra_passes if ps.when == "periodic"]
-    stages.append(("output", f"netCDF frame every {config.output.every:g} s"))
+        stages.append(("integrate", "wall clamp", "wall density kept ≥ ρ0 after each update"))
+    stages += [("filters", ps.name, f"after every {ps.every} steps (fresh neighbour build + pressure): {ps.description}")
+               for ps in pass_source.extra_passes if ps.phase == "filters"]
+    stages.append(("output", "output", f"netCDF frame every {config.output.every:g} s"))
     return Plan(comps, scales, geometry, pass_source, stages, terms)
+
+
+def tag_modes(terms) -> dict[int, int]:
+    """Tag → what the rates pass and the integrators do with it (``MODE_*`` of
+    :mod:`sphkit.physics.wcsph`): fluid moves, the terms' ``continuity_tags`` integrate their
+    density, every other tag is fixed."""
+    import sphkit.particles as particles
+
+    modes = {t: MODE_FIXED for t in TAG_NAMES}
+    modes[particles.FLUID] = MODE_MOVES
+    for t in terms:
+        for name in t.continuity_tags:
+            modes[getattr(particles, name)] = MODE_CONTINUITY
+    return modes
+
+
+def tag_mode_array(terms) -> np.ndarray:
+    """:func:`tag_modes` as an int8 array indexed by tag."""
+    modes = tag_modes(terms)
+    out = np.zeros(max(modes) + 1, dtype=np.int8)
+    for t, m in modes.items():
+        out[t] = m
+    return out
 
 
 def initial_particles(plan: Plan):

@@ -230,11 +230,11 @@ def test_plan_contains_only_the_selected_model(model):
     assert ("cdsbt_force" in src) == cd and ("CDSBT" in text) == cd
     assert ("def wall_fields_pass" in src) == pre and ("wall fields" in text) == pre
     assert ("wall_vel" in src) == ghost and ("ghost velocity" in text) == ghost
-    assert ("continuity-evolved wall particle" in src) == cont
+    assert ("n_fluid = 0" in src) == cont  # the loop of continuity-evolved wall particles
     assert ("walls (dummy): continuity" in text) == cont
     assert ("Adami et al. 2012, p_w" in text) == model.startswith("adami")
     assert ("eos_density(pw, ep)" in src) == (model.startswith("adami") or cd)
-    names = [p.func for p in plan.pass_source.extra_passes]
+    names = [p.func for p in plan.pass_source.extra_passes if p.phase != "integrate"]
     assert names == (["wall_fields_pass"] if pre else [])
     if ghost:
         assert "wall_vel" in plan.pass_source.rates_args

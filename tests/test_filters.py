@@ -280,8 +280,8 @@ def test_none_contributes_no_code():
     plan = build_plan(_config("dam_break", {"kind": "none"}))
     ps = plan.pass_source
     assert "filter_pass" not in ps.source and "rho_filtered" not in ps.source
-    assert not [x for x in ps.extra_passes if x.when == "periodic"]
-    assert all("filter" not in name for name, _ in plan.stages)
+    assert not [x for x in ps.extra_passes if x.phase == "filters"]
+    assert all("filter" not in name for _, name, _ in plan.stages)
 
 
 @pytest.mark.parametrize("kind", ["shepard", "mls"])
@@ -289,10 +289,10 @@ def test_plan_describes_filter_with_interval(kind):
     plan = build_plan(_config("dam_break", {"kind": kind, "every": 7, "include_walls": False}))
     (line,) = [x for x in plan.describe().splitlines() if f"{kind} filter:" in x]
     assert "every 7 steps" in line and "fluid neighbours only" in line
-    (spec,) = [x for x in plan.pass_source.extra_passes if x.when == "periodic"]
+    (spec,) = [x for x in plan.pass_source.extra_passes if x.phase == "filters"]
     assert spec.every == 7 and f"def {kind}_filter_pass(" in plan.pass_source.source
     # the filter is not listed as part of the rates pass
-    assert all(kind not in what.lower() for name, what in plan.stages if name == "rates")
+    assert all(kind not in what.lower() for _, name, what in plan.stages if name == "rates")
 
 
 def test_default_interval_and_validation():

@@ -148,7 +148,7 @@ def test_component_contract():
     assert term.fields == {
         "kgc_fallback": ("kgc_fallback", "1", "1 where KGC fell back to the raw gradient")}
     (ps,) = term.passes
-    assert ps.when == "pre_rates" and "prange" in ps.source
+    assert ps.phase == "corrections" and "prange" in ps.source
     with pytest.raises(ConfigError):
         validate_config({"case": {"kind": "dam_break_2d", "dx": 0.05},
                          "corrector": {"kind": "kgc", "min_det": 0.0},
@@ -164,7 +164,7 @@ def test_plan_lists_kgc_and_none_compiles_no_kgc(capsys):
     assert "kgc: fluid: KGC matrix" in out
     assert "KGC L_i ∇W in continuity and momentum" in out
     plan = build_plan(load_config(CONFIG, ["corrector.kind=kgc"]))
-    assert [s[0] for s in plan.stages].index("kgc") < [s[0] for s in plan.stages].index("rates")
+    assert [s[1] for s in plan.stages].index("kgc") < [s[1] for s in plan.stages].index("rates")
     assert "kgc_matrix_pass" in plan.pass_source.source
     none = build_plan(load_config(CONFIG))
     assert "kgc" not in none.pass_source.source.lower()
@@ -376,7 +376,7 @@ def test_coupled_dynamic_walls_repulsive_row_left_out():
     sim = _scene(boundary={"kind": "coupled_dynamic"})
     sim.base_pos = sim.particles.in_id_order("pos").copy()
     sim.base_rho = sim.particles.in_id_order("rho").copy()
-    assert "kgc_vol[i] = 0.0 if (tag[i] == REPULSIVE)" in sim.plan.pass_source.source
+    assert "kgc_vol[i] = 0.0 if tag[i] == REPULSIVE" in sim.plan.pass_source.source
     rng = np.random.default_rng(3)
     rho0, dx, h = sim.scales.rho0, sim.scales.dx, sim.scales.h
     _reset(sim, rng.uniform(-0.2, 0.2, (sim.n_fluid, 2)) * dx, rho=rho0)

@@ -3,9 +3,9 @@
 A boundary model decides how the wall surfaces of a case are turned into particles (which
 layers, at which offsets, with which tags) and which wall terms the passes compile. Only the
 selected model's code is generated: a model contributes :class:`~sphkit.physics.wcsph.Term`
-objects (rates-pass snippets, extra ``pre_rates`` passes) for what its options select.
+objects (rates-pass snippets, extra passes in named phases) for what its options select.
 
-Models (``reference/physics.md`` §1(a)–(c)):
+Models:
 
 ``dummy``            layers of fixed dummy particles (tag DUMMY) at (k + ½)dx behind the face,
                      the fluid lattice continued. Wall pressure by the continuity equation (DBC,
@@ -51,7 +51,7 @@ WALL_PASS = "wall_fields_pass"
 @njit(**JIT)
 def lj_force(r, lp):
     """Monaghan (1994) JCP 110:399 (as in Liu & Liu 2003, "Smoothed Particle Hydrodynamics", and
-    their ``ext_force.f``; ``reference/physics.md`` §1(b)):
+    their ``ext_force.f``):
 
         f_ij = D [(r0/r)^p1 − (r0/r)^p2] x_ij / r²  for r < r0, 0 otherwise, p1 = 12, p2 = 4.
 
@@ -73,8 +73,7 @@ def lj_force(r, lp):
 @njit(**JIT)
 def cdsbt_force(r, cp):
     """Soft repulsive force of the coupled dynamic solid boundary treatment (Liu, Shao & Chang
-    2012, Sci. China Tech. Sci. 55:244; as restated by Chalk et al. 2020, ``reference/physics.md``
-    §1(a)):
+    2012, Sci. China Tech. Sci. 55:244; as restated by Chalk et al. 2020):
 
         F_ij = 0.01 c0² χ(r) f(η) x_ij / r²,  η = r / (0.75 h),
         χ = 1 − r/Δd (r < Δd), 0 otherwise;
@@ -100,29 +99,30 @@ def cdsbt_force(r, cp):
 # ----------------------------------------------------------------------------- generated code
 def _repulsive_pair(func: str, params: str) -> str:
     """``fluid_pair_pre`` snippet: a REPULSIVE neighbour adds its force and takes no part in
-    the SPH sums (``mj = 0``: each sum term carries m_j). The force functions return 0 beyond
+    the SPH sums (``m_j = 0``: each sum term carries m_j). The force functions return 0 beyond
     their cut-off and at r = 0, so the snippet is branch-free-safe."""
     return f"""
 wall_row = tag[j] == REPULSIVE
 fr = {func}(r, {params}) if wall_row else 0.0
-ax += fr * rx
-ay += fr * ry
-mj = 0.0 if wall_row else mj
+acc_i[k] += fr * x_ij[k]
+m_j = 0.0 if wall_row else m_j
 """
 
 
-def _wall_pass(i_filter: str, pressure: str, gravity: bool, ghost_velocity: bool, clamp: bool):
-    """A ``pre_rates`` pass over wall particles (``i_filter``) summing their fluid neighbours.
+def _wall_pass(i_filter: str, pressure: str, gravity: bool, ghost_velocity: bool, clamp: bool,
+               dim: int):
+    """A ``wall_fields`` pass over wall particles (``i_filter``) summing their fluid neighbours.
 
     ``pressure``: "" (leave p, ρ alone), "shepard" (p_w = Σ p_f W / Σ W) or, with ``gravity``,
-    Adami's extrapolation p_w = [Σ p_f W + g·Σ ρ_f x_wf W] / Σ W; then ρ_w = EOS⁻¹(p_w).
+    Adami's extrapolation p_w = [Σ p_f W + g·Σ ρ_f x_wf W] / Σ W; then ρ_w = EOS⁻¹(p_w) and
+    p_w/ρ_w², so that the rates pass of the same evaluation reads them.
     ``ghost_velocity``: wall_vel = 2 v_wall − Σ v_f W / Σ W (Adami et al. 2012).
     A wall particle without fluid neighbours gets p = 0, ρ = ρ0, wall_vel = v_wall. Returns
     (source, args). The kernel normalisation cancels in every ratio, so only w(q) is used.
     """
-    from sphkit.physics.wcsph import neighbour_pass
+    from sphkit.physics.wcsph import grid_args, neighbour_pass
 
-    args = ["pos", "vel", "rho", "p", "tag", "cell", "cell_start", "ncx", "kp", "ep"]
+    args = ["pos", "vel", "rho", "p", "pr2", "tag", *grid_args(dim), "kp", "ep"]
     setup = ["sw = 0.0"]
     pair = ["w = kernel_w(r * kp[0])", "sw += w"]
     ok, none = [], []
@@ -131,38 +131,35 @@ def _wall_pass(i_filter: str, pressure: str, gravity: bool, ghost_velocity: bool
         pair.append("sp += p[j] * w")
         expr = "sp"
         if gravity:
-            args += ["gx", "gy"]
-            setup += ["sgx = 0.0", "sgy = 0.0"]
-            # x_wf = x_w − x_f = (rx, ry) since i is the wall particle
-            pair += ["sgx += rho[j] * rx * w", "sgy += rho[j] * ry * w"]
-            expr = "sp + gx * sgx + gy * sgy"
+            args += ["g"]
+            setup += ["sg[k] = 0.0"]
+            # x_wf = x_w − x_f = x_ij since i is the wall particle
+            pair += ["sg[k] += rho[j] * x_ij[k] * w"]
+            expr = "sp + dot(g, sg)"
         floor = "0.0" if clamp else "eos_pressure(0.5 * ep[0], ep)"
-        ok += [f"pw = max(({expr}) / sw, {floor})", "p[i] = pw", "rho[i] = eos_density(pw, ep)"]
-        none += ["p[i] = 0.0", "rho[i] = ep[0]"]
+        ok += [f"pw = max(({expr}) / sw, {floor})", "rw = eos_density(pw, ep)", "p[i] = pw",
+               "rho[i] = rw", "pr2[i] = pw / (rw * rw)"]
+        none += ["p[i] = 0.0", "rho[i] = ep[0]", "pr2[i] = 0.0"]
     if ghost_velocity:
         args.append("wall_vel")
-        setup += ["svx = 0.0", "svy = 0.0"]
-        pair += ["svx += vel[0, j] * w", "svy += vel[1, j] * w"]
-        ok += ["wall_vel[0, i] = 2.0 * vel[0, i] - svx / sw",
-               "wall_vel[1, i] = 2.0 * vel[1, i] - svy / sw"]
-        none += ["wall_vel[0, i] = vel[0, i]", "wall_vel[1, i] = vel[1, i]"]
+        setup += ["sv[k] = 0.0"]
+        pair += ["sv[k] += vel[k, j] * w"]
+        ok += ["wall_vel[k, i] = 2.0 * vel[k, i] - sv[k] / sw"]
+        none += ["wall_vel[k, i] = vel[k, i]"]
     pair_src = "if tag[j] == FLUID:\n" + "".join(f"    {s}\n" for s in pair)
     final = ("if sw > 0.0:\n" + "".join(f"    {s}\n" for s in ok)
              + "else:\n" + "".join(f"    {s}\n" for s in none))
     args = tuple(args)
-    return neighbour_pass(WALL_PASS, args, "\n".join(setup), pair_src, final, i_filter=i_filter), args
+    return neighbour_pass(WALL_PASS, args, "\n".join(setup), pair_src, final, i_filter=i_filter,
+                          dim=dim), args
 
 
 def _no_slip_code() -> str:
     """``fluid_visc_velocity`` snippet: a wall neighbour's velocity in the viscous term is its
     ghost velocity ``wall_vel`` (Adami et al. 2012)."""
     return """
-if tag[j] == FLUID:
-    vvx = vx
-    vvy = vy
-else:
-    vvx = vxi - wall_vel[0, j]
-    vvy = vyi - wall_vel[1, j]
+fluid_j = tag[j] == FLUID
+vv_ij[k] = v_ij[k] if fluid_j else v_i[k] - wall_vel[k, j]
 """
 
 
@@ -205,7 +202,7 @@ class Dummy(Boundary):
     * ``continuity`` (default): dynamic boundary particles (DBC), Crespo, Gómez-Gesteira &
       Dalrymple (2007) CMC 5:173: the wall density evolves by the continuity equation (fluid
       neighbours only) and the pressure follows the same equation of state.
-    * ``adami``: Adami, Hu & Adams (2012) JCP 231:7057, in a ``pre_rates`` pass after
+    * ``adami``: Adami, Hu & Adams (2012) JCP 231:7057, in a ``wall_fields`` pass after
       the pressure pass: p_w = [Σ_f p_f W_wf + (g − a_w)·Σ_f ρ_f x_wf W_wf] / Σ_f W_wf with
       a_w = 0 (fixed walls), x_wf = x_w − x_f, and ρ_w = EOS⁻¹(p_w) from the same equation of state. A wall
       particle without fluid neighbours gets p = 0, ρ = ρ0. The walls are then not evolved by
@@ -280,7 +277,7 @@ class Dummy(Boundary):
         terms = []
         if adami or no_slip:
             src, args = _wall_pass("tag[i] == DUMMY", "adami" if adami else "", gravity=adami,
-                                   ghost_velocity=no_slip, clamp=self.clamp)
+                                   ghost_velocity=no_slip, clamp=self.clamp, dim=scales.dim)
             what = []
             if adami:
                 what.append("p_w = [Σ_f p_f W + g·Σ_f ρ_f x_wf W]/Σ_f W, ρ_w = EOS⁻¹(p_w) "
@@ -294,14 +291,14 @@ class Dummy(Boundary):
                 arrays={"wall_vel": (True, np.float64)} if no_slip else {},
                 code={"fluid_visc_velocity": _no_slip_code()} if no_slip else {},
                 branch_free=True,  # a velocity only, multiplied by m_j f x_ij
-                passes=(PassSpec("wall fields", WALL_PASS, src, args, "pre_rates",
+                passes=(PassSpec("wall fields", WALL_PASS, src, args, "wall_fields",
                                  "dummy walls: " + "; ".join(what)),),
             ))
         if not adami:
             pressure_clamp = self.clamp and self.clamp_at == "pressure"
             terms.append(Term(
                 name="dummy_walls", continuity_tags=("DUMMY",),
-                code={"pressure_rho": "rhoe = max(rhoe, ep[0]) if tag[i] == DUMMY else rhoe"}
+                code={"pressure_rho": "rhoe = max(rhoe, ep[0]) if tag_i == DUMMY else rhoe"}
                 if pressure_clamp else {},
                 pressure_description="walls: p = p(max(ρ, ρ0)), ρ unclamped (Hughes & Graham 2010)"
                 if pressure_clamp else "",
@@ -338,7 +335,7 @@ class Repulsive(Boundary):
     Defaults:
 
     * ``D = 'auto'`` = U² [m² s-2], U = c0/10, the speed at Mach 0.1 (the WCSPH rule
-      c0 ≈ 10 U_max, ``reference/physics.md`` §0), which is the case's expected maximum speed
+      c0 ≈ 10 U_max, Monaghan 1994), which is the case's expected maximum speed
       when ``eos.c0`` is 'auto' with the default c0_factor = 10. Liu & Liu (2003) ask for D "in
       the same scale as the square of the largest velocity"; Monaghan (1994) takes 5gH (also
       gH or 10gH) for gravity flows of depth H, whose speeds are ≈ √(gH) … 2√(gH). Why U²:
@@ -426,8 +423,7 @@ class Repulsive(Boundary):
 
 class CoupledDynamic(Boundary):
     """Coupled dynamic solid boundary treatment (CDSBT), Liu, Shao & Chang (2012) Sci. China
-    Tech. Sci. 55:244; Shao, Li, Liu & Liu (2012) Comput. Struct. 100–101:18
-    (``reference/physics.md`` §1(a)).
+    Tech. Sci. 55:244; Shao, Li, Liu & Liu (2012) Comput. Struct. 100–101:18.
 
     * One row of REPULSIVE particles on the face (offset 0, spacing ``repulsive_spacing``)
       exerts the soft kernel-shaped force F = 0.01 c0² χ(r) f(η) x_ij/r² (:func:`cdsbt_force`)
@@ -444,7 +440,7 @@ class CoupledDynamic(Boundary):
     1 + dx/spacing rows in the first dx behind the face, an over-dense wall. Its fields are
     estimated all the same (the "field functions of virtual solid particles" of the CDSBT
     abstract): p = Shepard interpolation Σ_f p_f W/Σ_f W of the fluid, ρ = EOS⁻¹(p), in the
-    ``pre_rates`` pass, in both ``dummy_fields`` modes (integrators evolve only DUMMY density,
+    ``wall_fields`` pass, in both ``dummy_fields`` modes (integrators evolve only DUMMY density,
     and these values are only read out, e.g. as the pressure on the face).
 
     ``dummy_fields``:
@@ -505,7 +501,8 @@ class CoupledDynamic(Boundary):
         cp = self.force_params(scales)
         interp = self.dummy_fields == "interpolate"
         i_filter = "tag[i] == REPULSIVE or tag[i] == DUMMY" if interp else "tag[i] == REPULSIVE"
-        src, args = _wall_pass(i_filter, "shepard", gravity=False, ghost_velocity=False, clamp=self.clamp)
+        src, args = _wall_pass(i_filter, "shepard", gravity=False, ghost_velocity=False, clamp=self.clamp,
+                               dim=scales.dim)
         who = "repulsive row and dummies" if interp else "repulsive row"
         return [Term(
             name="coupled_dynamic_walls",
@@ -518,7 +515,7 @@ class CoupledDynamic(Boundary):
             code={"fluid_pair_pre": _repulsive_pair("cdsbt_force", "cdp")},
             branch_free=True,
             pair_near_tags=("REPULSIVE",),
-            passes=(PassSpec("wall fields", WALL_PASS, src, args, "pre_rates",
+            passes=(PassSpec("wall fields", WALL_PASS, src, args, "wall_fields",
                              f"CDSBT {who}: p = Σ_f p_f W/Σ_f W, ρ = EOS⁻¹(p)"
                              + (", p ≥ 0" if self.clamp else "")),),
             continuity_tags=() if interp else ("DUMMY",),

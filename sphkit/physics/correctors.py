@@ -6,6 +6,7 @@ corrected one. An inactive corrector contributes nothing to the compiled passes.
 
 from __future__ import annotations
 
+import textwrap
 from typing import ClassVar, Literal
 
 import numpy as np
@@ -77,14 +78,15 @@ def _fallback_count(sim) -> float:
 class KGC(Corrector):
     """Kernel gradient correction (renormalisation), Bonet & Lok (1999) Comput. Methods Appl.
     Mech. Engrg. 180:97, eqs. 42 and 45, as used in WCSPH by Shao, Li, Liu & Liu (2012)
-    Comput. Struct. 100–101:18 (``reference/physics.md`` §1(d)):
+    Comput. Struct. 100–101:18:
 
         ∇̃_i W_ij = L_i ∇_i W_ij,  L_i = (Σ_j V_j ∇_i W_ij ⊗ (x_j − x_i))⁻¹,  V_j = m_j/ρ_j
 
     so that Σ_j V_j (f_j − f_i) ∇̃_i W_ij reproduces ∇f exactly for linear f (first-order
-    consistency). L_i is computed once per rate evaluation by its own ``pre_rates`` pass, for
-    fluid particles i, and stored per particle in ``kgc_L`` = (L_xx, L_xy, L_yx, L_yy); the 2×2
-    inverse is in closed form (``kgc_L`` and ``kgc_fallback`` are written for fluid particles
+    consistency). L_i is computed once per rate evaluation by its own pass (phase
+    ``corrections``, after the wall fields, so that the volumes V_j are those of the current
+    evaluation), for fluid particles i, and stored per particle in ``kgc_L`` (d², n), row-major
+    (L_xx, L_xy, …); the d×d inverse is in closed form (adjugate) (``kgc_L`` and ``kgc_fallback`` are written for fluid particles
     only; wall particles keep 0). The rates pass multiplies the raw gradient by L_i in the
     continuity sum, the momentum sum, or both (``apply_to``). Since L_i ≠ L_j, the corrected
     momentum sum no longer conserves linear momentum pairwise.
@@ -94,7 +96,7 @@ class KGC(Corrector):
     INLET, any other wall tag; LOST and INACTIVE particles are in no cell) *except* the tags in
     ``excluded_tags`` = (REPULSIVE,): every boundary model that makes REPULSIVE particles
     (``repulsive``, ``coupled_dynamic``) keeps them out of the continuity and momentum sums
-    (their ``fluid_pair_pre`` snippet skips them with ``continue`` after adding the wall
+    (their ``fluid_pair_pre`` snippet sets m_j = 0 for them after adding the wall
     force). Counting them in M would break the linear reproduction next to the wall: with
     ``coupled_dynamic`` walls (face row at spacing dx/2) the corrected continuity sum of a
     linear velocity field was then off by 10 % (median) to 43 % (max) within one support of
@@ -151,22 +153,15 @@ class KGC(Corrector):
         return True
 
     def wcsph_terms(self, scales):
-        from sphkit.physics.wcsph import PassSpec, Term
+        from sphkit.physics.wcsph import PassSpec, Term, grid_args
 
-        if scales.dim != 2:
-            raise NotImplementedError(f"the compiled KGC pass supports dim = 2 only, got {scales.dim}")
-        pass_args = ("pos", "rho", "mass", "tag", "cell", "cell_start", "ncx", "kp", "kgc_p",
-                     "kgc_vol", "kgc_L", "kgc_fallback")
-        lg = "kl00 * gxij + kl01 * gyij", "kl10 * gxij + kl11 * gyij"  # L_i ∇W
-        corrected = {"continuity": f"gcx = {lg[0]}\ngcy = {lg[1]}\n",
-                     "momentum": f"gmx = {lg[0]}\ngmy = {lg[1]}\n"}
-        raw = {"continuity": "gcx = gxij\ngcy = gyij\n", "momentum": "gmx = gxij\ngmy = gyij\n"}
-        if self.apply_to == "both":
-            grad = corrected["continuity"] + "gmx = gcx\ngmy = gcy\n"
-        elif self.apply_to == "continuity":
-            grad = corrected["continuity"] + raw["momentum"]
-        else:
-            grad = raw["continuity"] + corrected["momentum"]
+        dim = scales.dim
+        pass_args = ("pos", "rho", "mass", "tag", *grid_args(dim), "kp", "kgc_p", "kgc_vol", "kgc_L",
+                     "kgc_fallback")
+        lg = "sum(kgc_l[k, m] * gradW[m] for m in dims)"  # (L_i ∇W)_k
+        grad = {"both": f"gradc[k] = {lg}\ngradm[k] = gradc[k]\n",
+                "continuity": f"gradc[k] = {lg}\ngradm[k] = gradW[k]\n",
+                "momentum": f"gradc[k] = gradW[k]\ngradm[k] = {lg}\n"}[self.apply_to]
         where = {"both": "continuity and momentum", "continuity": "continuity",
                  "momentum": "momentum"}[self.apply_to]
         return [Term(
@@ -174,20 +169,19 @@ class KGC(Corrector):
             description=f"KGC L_i ∇W in {where}",
             args=("kgc_L",),
             params={"kgc_p": (float(scales.dx), float(self.min_det))},
-            arrays={"kgc_L": (4, np.float64), "kgc_fallback": (False, np.int8),
+            arrays={"kgc_L": (dim * dim, np.float64), "kgc_fallback": (False, np.int8),
                     "kgc_vol": (False, np.float64)},
             code={
-                "fluid_i": "kl00 = kgc_L[0, i]\nkl01 = kgc_L[1, i]\nkl10 = kgc_L[2, i]\nkl11 = kgc_L[3, i]",
+                "fluid_i": "for a in dims:\n    for b in dims:\n        kgc_l[a, b] = kgc_L[a * dim + b, i]",
                 "fluid_grad": grad,
             },
             branch_free=True,  # L_i ∇W is linear in ∇W: zero where the raw gradient is
-
             passes=(PassSpec(
                 name="kgc",
                 func="kgc_pass",
-                source=_kgc_pass_source(pass_args, self.excluded_tags),
+                source=_kgc_pass_source(pass_args, self.excluded_tags, dim),
                 args=pass_args,
-                when="pre_rates",
+                phase="corrections",
                 description=("fluid: KGC matrix L_i = (Σ_j V_j ∇W_ij ⊗ x_ji)⁻¹ (Bonet & Lok 1999); "
                              f"L = I where det M < {self.min_det:g}·lattice value"),
             ),),
@@ -198,61 +192,48 @@ class KGC(Corrector):
         )]
 
 
-def _kgc_pass_source(args: tuple[str, ...], excluded_tags: tuple[str, ...] = ()) -> str:
+def _kgc_pass_source(args: tuple[str, ...], excluded_tags: tuple[str, ...], dim: int) -> str:
     """Source of ``kgc_pass``: the lattice reference det (serial, once per call), the volumes
     V_j = m_j/ρ_j (0 for ``excluded_tags``; a division per particle instead of one per pair),
-    then the ``prange`` pass ``kgc_matrix_pass`` over fluid particles (``neighbour_pass``)."""
-    from sphkit.physics.wcsph import JIT_FLAGS, neighbour_pass
+    then the ``prange`` pass ``kgc_matrix_pass`` over fluid particles (``neighbour_pass``).
+    M is symmetric (M = −Σ V_j (dW/dr / r) x_ij ⊗ x_ij), so only a ≤ b is summed and L = M⁻¹
+    is the adjugate over det M."""
+    from sphkit.physics.smallmat import adjugate, determinant, entry, upper
+    from sphkit.physics.wcsph import JIT_FLAGS, grid_args, neighbour_pass
 
-    inner_args = ("pos", "tag", "cell", "cell_start", "ncx", "kp", "kgc_det_min", "kgc_vol", "kgc_L",
-                  "kgc_fallback")
-    i_setup = "m00 = 0.0\nm01 = 0.0\nm11 = 0.0\n"
+    inner_args = ("pos", "tag", *grid_args(dim), "kp", "kgc_det_min", "kgc_vol", "kgc_L", "kgc_fallback")
+    i_setup = "".join(f"{entry('km', a, b)} = 0.0\n" for a, b in upper(dim))
     excluded = " or ".join(f"tag[i] == {t}" for t in excluded_tags) or "False"
-    pair = f"""
-        # M += V_j ∇_i W_ij ⊗ (x_j − x_i), ∇_i W_ij = dW/dr (x_i − x_j)/r, x_j − x_i = −(rx, ry):
-        # M = −Σ V_j (dW/dr / r) x_ij ⊗ x_ij is symmetric, so M_yx = M_xy. Branch-free: the
-        # self pair has x_ii = 0 and kernel_fq is 0 beyond the support
-        fv = kgc_vol[j] * kp[3] * kp[0] * kernel_fq(r * kp[0])
-        wx = fv * rx
-        m00 -= wx * rx
-        m01 -= wx * ry
-        m11 -= fv * ry * ry
-    """
-    i_final = """
-        det = m00 * m11 - m01 * m01
-        if det > kgc_det_min:
-            inv = 1.0 / det
-            kgc_L[0, i] = m11 * inv
-            kgc_L[1, i] = -m01 * inv
-            kgc_L[2, i] = -m01 * inv
-            kgc_L[3, i] = m00 * inv
-            kgc_fallback[i] = 0
-        else:
-            kgc_L[0, i] = 1.0
-            kgc_L[1, i] = 0.0
-            kgc_L[2, i] = 0.0
-            kgc_L[3, i] = 1.0
-            kgc_fallback[i] = 1
-    """
+    # M += V_j ∇_i W_ij ⊗ (x_j − x_i), ∇_i W_ij = dW/dr (x_i − x_j)/r, x_j − x_i = −x_ij.
+    # Branch-free: the self pair has x_ii = 0 and kernel_fq is 0 beyond the support
+    pair = ("fv = kgc_vol[j] * kp[3] * kp[0] * kernel_fq(r * kp[0])\nkw[k] = fv * x_ij[k]\n"
+            + "".join(f"{entry('km', a, b)} -= kw[{a}] * x_ij[{b}]\n" for a, b in upper(dim)))
+    set_l = "".join(f"kgc_L[{a * dim + b}, i] = {entry('kadj', a, b)} * inv\n"
+                    for a in range(dim) for b in range(dim))
+    set_i = "".join(f"kgc_L[{a * dim + b}, i] = {1.0 if a == b else 0.0}\n" for a in range(dim) for b in range(dim))
+    i_final = (f"det = {determinant('km', dim)}\nif det > kgc_det_min:\n"
+               + textwrap.indent(adjugate("km", "kadj", dim) + "inv = 1.0 / det\n" + set_l + "kgc_fallback[i] = 0\n", "    ")
+               + "else:\n" + textwrap.indent(set_i + "kgc_fallback[i] = 1\n", "    "))
     inner = neighbour_pass("kgc_matrix_pass", inner_args, i_setup, pair, i_final,
-                           i_filter="tag[i] == FLUID", branch_free=True)
+                           i_filter="tag[i] == FLUID", branch_free=True, dim=dim)
     serial_flags = JIT_FLAGS.replace("parallel=True, ", "")
+    lattice_loops = "".join(f"{'    ' * a}for a{a} in range(-nl, nl + 1):\n" for a in range(dim))
+    ind = "    " * dim
     return f'''
 @njit({serial_flags})
 def kgc_lattice_moment(kp, dx):
-    # m = M_xx of a particle in the unperturbed square lattice of spacing dx (V_j = dx²),
-    # where M = m I: m = −Σ_j V_j (dW/dr / r) x_ji²
+    # m = M_xx of a particle in the unperturbed lattice of spacing dx (V_j = dx^d), where
+    # M = m I: m = −Σ_j V_j (dW/dr / r) x_ji²
     rad = kp[1]
     nl = int(rad / dx) + 1
     m = 0.0
-    for a in range(-nl, nl + 1):
-        for b in range(-nl, nl + 1):
-            rx = a * dx
-            ry = b * dx
-            r = sqrt(rx * rx + ry * ry)
-            if r > 0.0 and r < rad:
-                m -= dx * dx * kp[3] * kernel_dwdq(r * kp[0]) / r * rx * rx
+    vol = dx ** {dim}
+{textwrap.indent(lattice_loops, "    ")}{ind}    r2 = {" + ".join(f"(a{a} * dx) ** 2" for a in range(dim))}
+{ind}    r = sqrt(r2)
+{ind}    if r > 0.0 and r < rad:
+{ind}        m -= vol * kp[3] * kernel_dwdq(r * kp[0]) / r * (a0 * dx) ** 2
     return m
+
 
 @njit({JIT_FLAGS})
 def kgc_volume_pass(rho, mass, tag, kgc_vol):
@@ -263,10 +244,10 @@ def kgc_volume_pass(rho, mass, tag, kgc_vol):
 
 @njit({serial_flags})
 def kgc_pass({", ".join(args)}):
-    # kgc_p = (dx [m], min_det [-]): fall back where det M_i <= min_det · m², m of the lattice
+    # kgc_p = (dx [m], min_det [-]): fall back where det M_i <= min_det · m^d, m of the lattice
     m = kgc_lattice_moment(kp, kgc_p[0])
     kgc_volume_pass(rho, mass, tag, kgc_vol)
-    kgc_matrix_pass(pos, tag, cell, cell_start, ncx, kp, kgc_p[1] * m * m, kgc_vol, kgc_L, kgc_fallback)
+    kgc_matrix_pass({", ".join(inner_args).replace("kgc_det_min", f"kgc_p[1] * m ** {dim}")})
 '''
 
 

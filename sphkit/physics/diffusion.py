@@ -1,6 +1,6 @@
 """δ-SPH density diffusion terms in the continuity equation (slot ``diffusion``).
 
-``reference/physics.md`` §1(f): the continuity equation of a fluid particle i gains
+Antuono, Colagrossi & Marrone (2012); the continuity equation of a fluid particle i gains
 
   D_i = δ h c0 Σ_j V_j ψ_ij · ∇_i W_ij,   V_j = m_j/ρ_j,   x_ij = x_i − x_j,
 
@@ -79,7 +79,7 @@ class _DeltaSPH(Diffusion):
     #: code at ``fluid_i`` (per-particle set-up)
     code_i: ClassVar[str] = ""
     #: code computing ``dd_drho`` = Δ_ij for a neighbour (wall neighbours get V_j = 0 after it)
-    code_delta: ClassVar[str] = "dd_drho = rhoi - rhoj"
+    code_delta: ClassVar[str] = "dd_drho = rho_i - rho_j"
     #: the pair code may run for every candidate of the 3×3 cells (see ``Term.branch_free``)
     branch_free_pair: ClassVar[bool] = True
 
@@ -98,8 +98,8 @@ class _DeltaSPH(Diffusion):
             return []
         # x_ij·∇W_ij / r² = f (∇W_ij = f x_ij): no division, and finite for the self pair;
         # fluid–fluid pairs only, by a select (V_j = 0 for a wall j)
-        pair = ("dd_v = mj / rhoj if tag[j] == FLUID else 0.0\n" + self.code_delta.strip("\n") + "\n"
-                "d += diff_p[0] * dd_v * dd_drho * f\n")
+        pair = ("dd_v = m_j / rho_j if tag[j] == FLUID else 0.0\n" + self.code_delta.strip("\n") + "\n"
+                "drho_i += diff_p[0] * dd_v * dd_drho * f\n")
         code = {"fluid_continuity": pair}
         if self.code_i:
             code["fluid_i"] = self.code_i
@@ -135,12 +135,12 @@ class Fourtakas(_DeltaSPH):
     # dd_h = Δp^H_ij = ρ0 g·x_ij; c²_ij = (p_i − p_j)/(ρ_i − ρ_j), or the central difference of
     # p_EOS about ρ̄_ij (step η = diff_p[2]) where ρ_i ≈ ρ_j
     code_delta: ClassVar[str] = (
-        "dd_r = rhoi - rhoj\n"
-        "dd_h = diff_p[1] * (gx * rx + gy * ry)\n"
+        "dd_r = rho_i - rho_j\n"
+        "dd_h = diff_p[1] * dot(g, x_ij)\n"
         "if abs(dd_r) > diff_p[2]:\n"
         "    dd_drho = dd_r - dd_h * dd_r / (dd_pi - p[j])\n"
         "else:\n"
-        "    dd_rm = 0.5 * (rhoi + rhoj)\n"
+        "    dd_rm = 0.5 * (rho_i + rho_j)\n"
         "    dd_drho = dd_r - dd_h * (2.0 * diff_p[2]) / (eos_pressure(dd_rm + diff_p[2], ep)\n"
         "                                                - eos_pressure(dd_rm - diff_p[2], ep))"
     )

@@ -1,13 +1,13 @@
 """Periodic density re-initialisation (slot ``density_filter``).
 
-An active filter contributes one ``periodic`` pass (:class:`~sphkit.physics.wcsph.PassSpec`),
-which the engine runs after every ``every``-th step on a fresh neighbour build
-(``reference/physics.md`` §1(e)):
+An active filter contributes one pass of phase ``filters`` (:class:`~sphkit.physics.wcsph.PassSpec`),
+which the engine runs after every ``every``-th step on a fresh neighbour build (phase
+``filters``):
 
 ``shepard``  zeroth order, ρ_i ← Σ_j m_j W_ij / Σ_j V_j W_ij, V_j = m_j/ρ_j
              (Panizzo 2004; the SPHysics-family Shepard filter).
 ``mls``      first order, ρ_i ← Σ_j m_j W^MLS_ij, W^MLS_ij = β(x_i)·p_ij W_ij,
-             p_ij = (1, x_i − x_j, y_i − y_j), β = A⁻¹(1, 0, 0)ᵀ, A = Σ_j V_j W_ij p_ij p_ijᵀ
+             p_ij = (1, x_i − x_j, …), β = A⁻¹(1, 0, …)ᵀ, A = Σ_j V_j W_ij p_ij p_ijᵀ
              (Dilts 1999 IJNME 44:1115; Colagrossi & Landrini 2003 JCP 191:448).
 
 Both sums run over every neighbour j within the kernel support, i itself included (the self
@@ -34,7 +34,7 @@ from sphkit.plugins import hookimpl
 
 
 class DensityFilter(Component):
-    """Base of every density filter; an active filter contributes a ``periodic`` pass."""
+    """Base of every density filter; an active filter contributes a ``filters``-phase pass."""
 
     slot: ClassVar[str] = "density_filter"
 
@@ -45,8 +45,13 @@ class NoFilter(DensityFilter):
     kind: Literal["none"] = "none"
 
 
-#: arguments of a filter pass (before the filter's own parameters)
-_ARGS = ("pos", "rho", "mass", "tag", "cell", "cell_start", "ncx", "kp", "rho_filtered")
+
+def _args(dim: int) -> tuple[str, ...]:
+    """Arguments of a filter pass (before the filter's own parameters)."""
+    from sphkit.physics.wcsph import grid_args
+
+    return ("pos", "rho", "mass", "tag", *grid_args(dim), "kp", "rho_filtered")
+
 
 # second loop of a filter pass: copy the gathered densities back (appended to the body of the
 # function that ``neighbour_pass`` generates, whose n and sentinel it reuses)
@@ -87,8 +92,9 @@ class PeriodicDensityFilter(DensityFilter):
         """Runtime parameters of the pass (pass argument name → value)."""
         return {}
 
-    def pass_code(self) -> tuple[str, str, str]:
-        """``(i_setup, pair, i_final)`` snippets of the gather loop (see ``neighbour_pass``)."""
+    def pass_code(self, dim: int) -> tuple[str, str, str]:
+        """``(i_setup, pair, i_final)`` snippets of the gather loop (see ``neighbour_pass``)
+        for dimension ``dim``."""
         raise NotImplementedError
 
     def pass_description(self) -> str:
@@ -104,12 +110,12 @@ class PeriodicDensityFilter(DensityFilter):
         from sphkit.physics.wcsph import PassSpec, Term, neighbour_pass
 
         params = self.pass_params()
-        args = _ARGS + tuple(params)
-        i_setup, pair, i_final = self.pass_code()
+        args = _args(scales.dim) + tuple(params)
+        i_setup, pair, i_final = self.pass_code(scales.dim)
         source = neighbour_pass(self.func_name, args, i_setup, self._pair(pair), i_final,
-                                i_filter="tag[i] == FLUID") + _COPY_BACK
+                                i_filter="tag[i] == FLUID", dim=scales.dim) + _COPY_BACK
         spec = PassSpec(name=f"{self.kind} filter", func=self.func_name, source=source, args=args,
-                        when="periodic", every=int(self.every), description=self.pass_description())
+                        phase="filters", every=int(self.every), description=self.pass_description())
         # no Term.description: that text would be listed under the rates pass
         return [Term(name=f"{self.kind}_density_filter", passes=(spec,), params=params,
                      arrays={"rho_filtered": (False, np.float64)})]
@@ -130,7 +136,7 @@ class ShepardFilter(PeriodicDensityFilter):
     kind: Literal["shepard"] = "shepard"
     func_name: ClassVar[str] = "shepard_filter_pass"
 
-    def pass_code(self):
+    def pass_code(self, dim):
         i_setup = "num = 0.0\nden = 0.0"
         pair = """
             mw = mass[j] * kernel_w(r * kp[0])
@@ -149,7 +155,7 @@ class MLSFilter(PeriodicDensityFilter):
     """First-order moving-least-squares density re-initialisation (Dilts 1999; Colagrossi &
     Landrini 2003), ρ_i ← Σ_j m_j β(x_i)·p_ij W_ij; reproduces linear density fields exactly.
 
-    A (3×3, symmetric) is solved per particle in closed form (cofactors), in coordinates
+    A ((d+1)×(d+1), symmetric) is solved per particle in closed form, in coordinates
     (x_i − x_j)/R, R the support radius. Where A is ill-conditioned the particle gets the
     Shepard value instead. With a = A_00 (the Shepard sum Σ V_j W_ij), μ = (A_01, A_02)/a the
     offset of the weighted neighbour cloud and Σ = A_xx/a − μμᵀ its 2×2 weighted covariance,
@@ -176,54 +182,28 @@ class MLSFilter(PeriodicDensityFilter):
     def pass_params(self):
         return {"mls_min_var": float(self.min_spread) ** 2}
 
-    def pass_code(self):
-        i_setup = """
-            a00 = 0.0
-            a01 = 0.0
-            a02 = 0.0
-            a11 = 0.0
-            a12 = 0.0
-            a22 = 0.0
-            b0 = 0.0
-            b1 = 0.0
-            b2 = 0.0
-        """
-        # p_ij in units of R = kp[1]; A = Σ V_j W p pᵀ, b = Σ m_j W p
-        pair = """
-            wij = kernel_w(r * kp[0])
-            sx = rx / kp[1]
-            sy = ry / kp[1]
-            mw = mass[j] * wij
-            vw = mw / rho[j]
-            a00 += vw
-            a01 += vw * sx
-            a02 += vw * sy
-            a11 += vw * sx * sx
-            a12 += vw * sx * sy
-            a22 += vw * sy * sy
-            b0 += mw
-            b1 += mw * sx
-            b2 += mw * sy
-        """
-        # thinnest direction of the weighted neighbour cloud: λ_min of its covariance Σ;
-        # then ρ_i = βᵀb, β = A⁻¹e0 = (first row of the cofactors of A)/det A
-        i_final = """
-            mx = a01 / a00
-            my = a02 / a00
-            s11 = a11 / a00 - mx * mx
-            s22 = a22 / a00 - my * my
-            s12 = a12 / a00 - mx * my
-            hd = 0.5 * (s11 - s22)
-            lam_min = 0.5 * (s11 + s22) - sqrt(hd * hd + s12 * s12)
-            if lam_min > mls_min_var:
-                c00 = a11 * a22 - a12 * a12
-                c01 = a02 * a12 - a01 * a22
-                c02 = a01 * a12 - a02 * a11
-                det = a00 * c00 + a01 * c01 + a02 * c02
-                rho_filtered[i] = (c00 * b0 + c01 * b1 + c02 * b2) / det
-            else:
-                rho_filtered[i] = b0 / a00
-        """
+    def pass_code(self, dim):
+        from sphkit.physics.smallmat import adjugate, determinant, entry, min_eigenvalue, upper
+
+        # moments of the neighbour cloud in units of R = kp[1]: a0 = Σ V_j W, am = Σ V_j W s,
+        # aq = Σ V_j W s sᵀ; b0 = Σ m_j W, bm = Σ m_j W s, s = x_ij / R
+        i_setup = "a0 = 0.0\nb0 = 0.0\nam[k] = 0.0\nbm[k] = 0.0\n" + "".join(
+            f"{entry('aq', a, b)} = 0.0\n" for a, b in upper(dim))
+        pair = ("wij = kernel_w(r * kp[0])\ns[k] = x_ij[k] / kp[1]\nmw = mass[j] * wij\nvw = mw / rho[j]\n"
+                "a0 += vw\nb0 += mw\nam[k] += vw * s[k]\nbm[k] += mw * s[k]\n"
+                + "".join(f"{entry('aq', a, b)} += vw * s[{a}] * s[{b}]\n" for a, b in upper(dim)))
+        # μ = am/a0, Σ = aq/a0 − μμᵀ; ρ_i = b0/a0 − μᵀ Σ⁻¹ (bm − b0 μ)/a0 (the first row of
+        # A⁻¹ by its Schur complement), MLS only where λ_min(Σ) > min_spread²
+        cov = "".join(f"{entry('cv', a, b)} = {entry('aq', a, b)} / a0 - mu[{a}] * mu[{b}]\n"
+                      for a, b in upper(dim))
+        solve = (adjugate("cv", "ci", dim) + f"cdet = {determinant('cv', dim)}\n"
+                 + "rr[k] = bm[k] - b0 * mu[k]\n"
+                 + "".join(f"z[{a}] = (" + " + ".join(f"{entry('ci', a, b)} * rr[{b}]" for b in range(dim))
+                           + ") / cdet\n" for a in range(dim))
+                 + "rho_filtered[i] = (b0 - dot(mu, z)) / a0\n")
+        i_final = ("mu[k] = am[k] / a0\n" + cov + min_eigenvalue("cv", "lam_min", dim)
+                   + "if lam_min > mls_min_var:\n" + textwrap.indent(solve, "    ")
+                   + "else:\n    rho_filtered[i] = b0 / a0\n")
         return i_setup, pair, i_final
 
     def pass_description(self):

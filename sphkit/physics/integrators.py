@@ -1,7 +1,8 @@
 """Time integrators (slot ``integrator``) and the adaptive time-step rule.
 
-Only fluid particles move; continuity-evolved wall particles (tag DUMMY) update their density
-and may clamp it at ρ0 from below. Every update loop is a gather-free ``prange`` over particles.
+The plan's ``tag_mode`` says which tags move (fluid) and which only integrate their density
+(continuity-evolved walls, clamped at ``rho_floor`` from below). Every update loop is a
+gather-free ``prange`` over particles, generated for the scene's dimension.
 """
 
 from __future__ import annotations
@@ -9,83 +10,83 @@ from __future__ import annotations
 import math
 from typing import ClassVar, Literal
 
-from numba import njit, prange
 from pydantic import Field
 
 from sphkit.config.base import Component
-from sphkit.particles import DUMMY, FLUID
 from sphkit.plugins import hookimpl
 
-JIT = dict(cache=True, error_model="numpy", fastmath=False)
-
-
-@njit(parallel=True, **JIT)
-def predict(pos, vel, rho, pos0, vel0, rho0, acc, drho, tag, dt_half, rho_floor):
-    """Save the state at the start of the step (x0, v0, ρ0), then x = x0 + ½Δt v0,
-    v = v0 + ½Δt a, ρ = ρ0 + ½Δt Dρ: the predictor of both schemes, in one loop.
-    Returns the largest displacement ½Δt |v0| [m] of a fluid particle."""
+#: Update loops, in the vector notation of :func:`sphkit.codegen.expand_vectors`, generated
+#: into the scene's pass module (phase ``integrate``) so that they are unrolled for its d.
+#: ``tag_mode[tag]`` says what an update does to a particle: MODE_MOVES (2) moves it and
+#: integrates v and ρ, MODE_CONTINUITY (1) integrates ρ only, with the floor ``rho_floor``,
+#: MODE_FIXED (0) leaves it alone.
+_PREDICT = """
+@njit(parallel=True, cache=True, error_model='numpy')
+def predict(pos, vel, rho, pos0, vel0, rho0, acc, drho, tag, tag_mode, dt_half, rho_floor):
+    # Save the state at the start of the step (x0, v0, ρ0), then x = x0 + ½Δt v0,
+    # v = v0 + ½Δt a, ρ = ρ0 + ½Δt Dρ. Returns the largest displacement ½Δt |v0| [m].
     n = rho.shape[0]
     v2max = 0.0
     for i in prange(n):
-        t = tag[i]
-        x0 = pos[0, i]
-        y0 = pos[1, i]
-        u0 = vel[0, i]
-        w0 = vel[1, i]
+        mode = tag_mode[tag[i]]
+        x0[k] = pos[k, i]
+        u0[k] = vel[k, i]
         r0 = rho[i]
-        pos0[0, i] = x0
-        pos0[1, i] = y0
-        vel0[0, i] = u0
-        vel0[1, i] = w0
+        pos0[k, i] = x0[k]
+        vel0[k, i] = u0[k]
         rho0[i] = r0
-        if t == FLUID:
-            pos[0, i] = x0 + dt_half * u0
-            pos[1, i] = y0 + dt_half * w0
-            vel[0, i] = u0 + dt_half * acc[0, i]
-            vel[1, i] = w0 + dt_half * acc[1, i]
+        if mode == 2:
+            pos[k, i] = x0[k] + dt_half * u0[k]
+            vel[k, i] = u0[k] + dt_half * acc[k, i]
             rho[i] = r0 + dt_half * drho[i]
-            v2max = max(v2max, u0 * u0 + w0 * w0)
-        elif t == DUMMY:
+            v2max = max(v2max, dot(u0, u0))
+        elif mode == 1:
             rho[i] = max(r0 + dt_half * drho[i], rho_floor)
-    return dt_half * math.sqrt(v2max)
+    return dt_half * sqrt(v2max)
+"""
 
-
-@njit(parallel=True, **JIT)
-def midpoint_correct(pos, vel, rho, pos0, vel0, rho0, acc, drho, tag, dt, rho_floor):
-    """v = v0 + Δt a(n+½), x = x0 + Δt v(n+½), ρ = ρ0 + Δt Dρ(n+½)."""
+_MIDPOINT = """
+@njit(parallel=True, cache=True, error_model='numpy')
+def midpoint_correct(pos, vel, rho, pos0, vel0, rho0, acc, drho, tag, tag_mode, dt, rho_floor):
+    # v = v0 + Δt a(n+½), x = x0 + Δt v(n+½), ρ = ρ0 + Δt Dρ(n+½)
     n = rho.shape[0]
     for i in prange(n):
-        t = tag[i]
-        if t == FLUID:
-            pos[0, i] = pos0[0, i] + dt * vel[0, i]
-            pos[1, i] = pos0[1, i] + dt * vel[1, i]
-            vel[0, i] = vel0[0, i] + dt * acc[0, i]
-            vel[1, i] = vel0[1, i] + dt * acc[1, i]
+        mode = tag_mode[tag[i]]
+        if mode == 2:
+            pos[k, i] = pos0[k, i] + dt * vel[k, i]
+            vel[k, i] = vel0[k, i] + dt * acc[k, i]
             rho[i] = rho0[i] + dt * drho[i]
-        elif t == DUMMY:
+        elif mode == 1:
             rho[i] = max(rho0[i] + dt * drho[i], rho_floor)
+"""
 
-
-@njit(parallel=True, **JIT)
-def symplectic_correct(pos, vel, rho, pos0, vel0, rho0, acc, drho, tag, dt, rho_floor):
-    """v = v0 + Δt a(n+½); x = x(n+½) + ½Δt v(n+1); ρ = ρ0 (2 − ε)/(2 + ε), ε = −Dρ/ρ Δt
-    (DualSPHysics ``ComputeSymplecticCorr``)."""
+_SYMPLECTIC = """
+@njit(parallel=True, cache=True, error_model='numpy')
+def symplectic_correct(pos, vel, rho, pos0, vel0, rho0, acc, drho, tag, tag_mode, dt, rho_floor):
+    # v = v0 + Δt a(n+½); x = x(n+½) + ½Δt v(n+1); ρ = ρ0 (2 − ε)/(2 + ε), ε = −Dρ/ρ Δt
     n = rho.shape[0]
     for i in prange(n):
-        t = tag[i]
-        if t == FLUID or t == DUMMY:
+        mode = tag_mode[tag[i]]
+        if mode != 0:
             eps = -drho[i] / rho[i] * dt
-            r = rho0[i] * (2.0 - eps) / (2.0 + eps)
-            if t == FLUID:
-                vx = vel0[0, i] + dt * acc[0, i]
-                vy = vel0[1, i] + dt * acc[1, i]
-                pos[0, i] = pos[0, i] + 0.5 * dt * vx
-                pos[1, i] = pos[1, i] + 0.5 * dt * vy
-                vel[0, i] = vx
-                vel[1, i] = vy
-                rho[i] = r
+            rn = rho0[i] * (2.0 - eps) / (2.0 + eps)
+            if mode == 2:
+                vn[k] = vel0[k, i] + dt * acc[k, i]
+                pos[k, i] = pos[k, i] + 0.5 * dt * vn[k]
+                vel[k, i] = vn[k]
+                rho[i] = rn
             else:
-                rho[i] = max(r, rho_floor)
+                rho[i] = max(rn, rho_floor)
+"""
+
+_UPDATE_ARGS = ("pos", "vel", "rho", "pos0", "vel0", "rho00", "acc", "drho", "tag", "tag_mode")
+
+
+def _update(sim, func, dt):
+    """Call the generated update ``func`` on the simulation's arrays with step ``dt`` [s]."""
+    s = sim.particles
+    return getattr(sim.passes, func)(s.pos, s.vel, s.rho, s.pos0, s.vel0, s.rho00, s.acc, s.drho, s.tag,
+                                     sim.tag_mode, dt, sim.rho_floor)
 
 
 class Integrator(Component):
@@ -113,9 +114,6 @@ class Integrator(Component):
             dt = min(dt, self.viscous_factor * h * h / nu)
         return dt
 
-    def needs_initial_rates(self) -> bool:
-        return False
-
     def step(self, sim, dt: float) -> None:
         raise NotImplementedError
 
@@ -128,15 +126,13 @@ class PredictorCorrector(Integrator):
     kind: Literal["predictor_corrector"] = "predictor_corrector"
     evaluations_per_step: ClassVar[int] = 1
 
-    def needs_initial_rates(self):
-        return True
+    def wcsph_terms(self, scales):
+        return _update_terms(self, (("predict", _PREDICT), ("midpoint_correct", _MIDPOINT)))
 
     def step(self, sim, dt):
-        s = sim.particles
-        predict(s.pos, s.vel, s.rho, s.pos0, s.vel0, s.rho00, s.acc, s.drho, s.tag, 0.5 * dt, sim.rho_floor)
-        sim.evaluate()
-        s = sim.particles  # evaluate() reorders: re-read the arrays
-        midpoint_correct(s.pos, s.vel, s.rho, s.pos0, s.vel0, s.rho00, s.acc, s.drho, s.tag, dt, sim.rho_floor)
+        _update(sim, "predict", 0.5 * dt)
+        sim.evaluate()  # reorders the particles: _update reads the arrays afresh
+        _update(sim, "midpoint_correct", dt)
 
 
 class Symplectic(Integrator):
@@ -146,15 +142,27 @@ class Symplectic(Integrator):
     kind: Literal["symplectic"] = "symplectic"
     evaluations_per_step: ClassVar[int] = 2
 
+    def wcsph_terms(self, scales):
+        return _update_terms(self, (("predict", _PREDICT), ("symplectic_correct", _SYMPLECTIC)))
+
     def step(self, sim, dt):
         sim.evaluate()
-        s = sim.particles
-        moved = predict(s.pos, s.vel, s.rho, s.pos0, s.vel0, s.rho00, s.acc, s.drho, s.tag, 0.5 * dt,
-                        sim.rho_floor)
+        moved = _update(sim, "predict", 0.5 * dt)
         # the predictor moved every particle by at most `moved`: the cell list may be kept
         sim.evaluate(moved=moved)
-        s = sim.particles
-        symplectic_correct(s.pos, s.vel, s.rho, s.pos0, s.vel0, s.rho00, s.acc, s.drho, s.tag, dt, sim.rho_floor)
+        _update(sim, "symplectic_correct", dt)
+
+
+def _update_terms(integrator, updates):
+    """The integrator's update loops as ``integrate``-phase passes of the generated module."""
+    from sphkit.physics.wcsph import PassSpec, Term
+
+    what = {"predict": "x, v, ρ += ½Δt rates (moving tags); ρ of continuity tags",
+            "midpoint_correct": "x = x0 + Δt v(n+½), v = v0 + Δt a(n+½), ρ = ρ0 + Δt Dρ(n+½)",
+            "symplectic_correct": "v = v0 + Δt a, x += ½Δt v, ρ = ρ0 (2 − ε)/(2 + ε)"}
+    return [Term(name=f"{integrator.kind}_updates", passes=tuple(
+        PassSpec(name=func, func=func, source=src, args=_UPDATE_ARGS, phase="integrate",
+                 description=what[func]) for func, src in updates))]
 
 
 @hookimpl

@@ -104,14 +104,14 @@ class Artificial(Viscosity):
             # c(ρ) once per particle in its own pass: evaluated per pair, the power's loop
             # (numba's integer pow) kept the pair loop from vectorising (2.5× the step time)
             passes = (PassSpec("sound speed", "sound_speed_pass", _SOUND_SPEED_PASS, ("rho", "cs", "ep"),
-                               "pre_rates", "c_i = √(dp/dρ)(ρ_i) for the viscosity's c̄_ij"),)
+                               "fields", "c_i = √(dp/dρ)(ρ_i) for the viscosity's c̄_ij"),)
             arrays = {"cs": (False, np.float64)}
             args = ("vp", "cs")
             code = {"fluid_i": "visc_ci = cs[i]",
-                    "fluid_momentum": "pij += visc_pi(vvx * rx + vvy * ry, r2, 0.5 * (rhoi + rhoj), "
+                    "fluid_momentum": "pij += visc_pi(dot(vv_ij, x_ij), r2, 0.5 * (rho_i + rho_j), "
                                       "0.5 * (visc_ci + cs[j]), vp)"}
         else:
-            code = {"fluid_momentum": "pij += visc_pi(vvx * rx + vvy * ry, r2, 0.5 * (rhoi + rhoj), vp)"}
+            code = {"fluid_momentum": "pij += visc_pi(dot(vv_ij, x_ij), r2, 0.5 * (rho_i + rho_j), vp)"}
         return [Term(
             name="artificial_viscosity",
             description=f"artificial viscosity Π_ij (α = {self.alpha}, β = {self.beta}, "

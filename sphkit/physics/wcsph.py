@@ -7,36 +7,27 @@ for a given thread count). Components contribute jitted functions, which numba i
 *terms*: code at named insertion points of the rates pass, extra arguments, and extra passes.
 A component that is inactive contributes nothing, so its term is not compiled at all.
 
-Equations (``reference/physics.md`` §0):
-  continuity  dρ_i/dt = Σ_j m_j v_ij · ∇_i W_ij                         (Monaghan 1992 eq. 2.17)
-  momentum    dv_i/dt = −Σ_j m_j (p_i/ρ_i² + p_j/ρ_j² + Π_ij) ∇_i W_ij + g   (Monaghan 1992 eq. 3.3)
+Equations (Monaghan 1992, ARA&A 30:543):
+  continuity  dρ_i/dt = Σ_j m_j v_ij · ∇_i W_ij                         (eq. 2.17)
+  momentum    dv_i/dt = −Σ_j m_j (p_i/ρ_i² + p_j/ρ_j² + Π_ij) ∇_i W_ij + g   (eq. 3.3)
 with ∇_i W_ij = (dW/dr)(r) x_ij / r, x_ij = x_i − x_j.
 
-Insertion points of the rates pass (fluid particle i, neighbour j with r < support):
-  ``fluid_i``         after i's fields are loaded
-  ``fluid_pair_pre``  first thing for each neighbour, after ``mj = m_j``: may set ``mj = 0``
-                      to keep j out of every SPH sum (e.g. a wall row acting by a force only)
-  ``fluid_grad``      after the raw gradient (gxij, gyij): may set the continuity gradient
-                      (gcx, gcy) and the momentum gradient (gmx, gmy)
-  ``fluid_continuity`` after d += m_j v_ij·∇W (δ-SPH diffusion adds to d)
-  ``fluid_visc_velocity`` may set (vvx, vvy), the relative velocity the viscous term uses
-                      (default v_ij; a no-slip wall model substitutes its ghost velocity)
-  ``fluid_momentum``  after pij = p_i/ρ_i² + p_j/ρ_j² (viscosity adds Π_ij to pij)
-  ``fluid_final``     after the neighbour loop (ax, ay, d before gravity)
-
-Insertion point of the pressure pass (every particle i, any tag ``tag[i]``):
-  ``pressure_rho``    may change ``rhoe``, the density (initially ρ_i) from which p_i is
-                      evaluated; ρ_i itself is left alone (e.g. a wall clamp p(max(ρ, ρ0)))
-
-Generated code may call ``eos_sound_speed(rho, ep)`` (c = √(dp/dρ)) when the equation of
-state defines one (``EquationOfState.sound_speed_name``).
+Components write their code against the term vocabulary of :mod:`sphkit.physics.vocabulary`
+(insertion points ``fluid_i``, ``fluid_pair_pre``, ``fluid_grad``, ``fluid_continuity``,
+``fluid_visc_velocity``, ``fluid_momentum``, ``fluid_final`` of the rates pass and
+``pressure_rho`` of the pressure pass; the symbols each may read and write) in the vector
+notation of :func:`sphkit.codegen.expand_vectors`, so that one term serves d = 2 and d = 3.
+Extra passes are ordered by their :data:`PHASES`.
 """
 
 from __future__ import annotations
 
+import ast
 import os
 import textwrap
 from dataclasses import dataclass, field
+
+from sphkit.physics.vocabulary import PAIR_POINTS
 
 #: Pass loops allow floating-point reassociation and contraction (FMA) and nothing else of
 #: fastmath: without 'reassoc' LLVM may not reorder the neighbour sums and so never vectorises
@@ -57,32 +48,63 @@ JIT_FLAGS = ("parallel=True, cache=True, error_model='numpy', fastmath="
 #: signed integers in arithmetic (int64 ⊕ uint64 is float64 in numba); indexing is fine.
 J_RANGE = "range(np.uint64(cell_start[base - 1]), np.uint64(cell_start[base + 2]))"
 
-#: arguments of the rates pass every scene has; terms append theirs
-BASE_ARGS = ("pos", "vel", "rho", "p", "pr2", "mass", "tag", "cell", "cell_start", "ncx", "kp",
-             "ep", "gx", "gy", "drho", "acc")
+#: the tag modes the integrators and the rates pass act on (array ``tag_mode`` indexed by tag)
+MODE_FIXED = 0  #: neither moved nor integrated (e.g. a repulsive row, Adami walls)
+MODE_CONTINUITY = 1  #: density by the continuity equation from fluid neighbours, not moved
+MODE_MOVES = 2  #: fluid: moved, velocity and density integrated
+
+#: phases of one rate evaluation, in the order their passes run; ``integrate`` and
+#: ``filters`` follow the evaluation (the integrator's updates; periodic passes)
+PHASES = ("eos", "wall_fields", "fields", "corrections", "rates", "post_rates", "integrate", "filters")
+PHASE_MEANING = {
+    "eos": "state from the EOS: p, p/ρ² of every particle",
+    "wall_fields": "wall particles' fields from the fluid (pressure, density, ghost velocity)",
+    "fields": "per-particle fields of the current state (e.g. the local sound speed)",
+    "corrections": "kernel-gradient corrections from the current positions and volumes",
+    "rates": "Dρ/Dt and dv/dt",
+    "post_rates": "passes that read the rates",
+    "integrate": "the integrator's updates (called by the integrator component)",
+    "filters": "periodic passes after every N-th step, on a fresh neighbour build",
+}
+
+
+def base_args(dim: int) -> tuple[str, ...]:
+    """Arguments of the rates pass every scene has; terms append theirs."""
+    grid = ("ncx", "ncy") if dim == 3 else ("ncx",)
+    return ("pos", "vel", "rho", "p", "pr2", "mass", "tag", "tag_mode", "cell", "cell_start", *grid,
+            "kp", "ep", "g", "drho", "acc")
 
 
 @dataclass(frozen=True)
 class PassSpec:
-    """An extra compiled pass contributed by a component.
+    """A compiled pass contributed by a component.
 
-    ``when``: ``pre_rates`` (each evaluation, after the neighbour build and the pressure pass),
-    ``post_rates`` (each evaluation, after the rates pass), or ``periodic`` (after every
-    ``every``-th step, on a fresh neighbour build).
+    ``phase``: one of :data:`PHASES` (``eos`` is the pressure pass's own). Per-evaluation
+    passes (``wall_fields`` … ``post_rates``) run in phase order; ``filters`` after every
+    ``every``-th step; ``integrate`` passes are called by their integrator. ``source`` is
+    written in the vector notation (:func:`sphkit.codegen.expand_vectors`). What a pass reads
+    and writes is found from its source (arrays among ``args`` that it loads / assigns), so
+    that :func:`check_phase_order` can check the order.
     """
 
     name: str
     func: str
     source: str
     args: tuple[str, ...]
-    when: str
+    phase: str
     description: str
     every: int = 1
 
 
 @dataclass
 class Term:
-    """A component's contribution to the generated module."""
+    """A component's contribution to the generated module.
+
+    ``code``: insertion point → snippet in the vocabulary of :mod:`sphkit.physics.vocabulary`
+    (vector notation). ``args``: extra pass arguments the snippets read (names declared in
+    ``params`` or ``arrays``, by this term or another). ``imports``: import lines for jitted
+    functions the snippets call; ``dependencies``: modules whose source is part of the cache key.
+    """
 
     name: str
     description: str = ""
@@ -96,16 +118,16 @@ class Term:
     #: extra per-particle arrays the term needs: name → (components, dtype); components is
     #: False for (n,), True for (dim, n) or an int k for (k, n)
     arrays: dict = field(default_factory=dict)
-    #: per-frame scalar diagnostics: name → (units, long_name, function(sim) → float)
+    #: per-frame scalar diagnostics: name → (units, long_name, function(sim) → float or int)
     diagnostics: dict = field(default_factory=dict)
     #: per-frame particle fields written to the output: output name → (array name, units, long_name)
     fields: dict = field(default_factory=dict)
     #: tags of non-fluid particles whose density the rates pass evolves by continuity
     continuity_tags: tuple[str, ...] = ()
-    #: True if this term's pair code (fluid_pair_pre … fluid_momentum) adds exactly zero, and
-    #: stays finite, for the self pair (r = 0) and for pairs beyond the support (where the
-    #: gradient factor f is 0): the rates pass may then drop the per-pair branch (see
-    #: :func:`generate`). Leave False if the code divides by r or r², or skips pairs.
+    #: True if this term's pair code adds exactly zero, and stays finite, for the self pair
+    #: (r = 0) and for pairs beyond the support (where the gradient factor f is 0): the rates
+    #: pass may then drop the per-pair branch (see :func:`generate`). Leave False if the code
+    #: divides by r or r², or skips pairs.
     branch_free: bool = False
     #: tags (names in :mod:`sphkit.particles`) this term's pair code acts on, if it acts on
     #: no other neighbours (e.g. a wall force from the REPULSIVE row): the rates pass then
@@ -114,6 +136,8 @@ class Term:
     pair_near_tags: tuple[str, ...] = ()
     #: what this term's ``pressure_rho`` code does, for the step plan
     pressure_description: str = ""
+    #: "slot=kind" of the component that made the term (set by the scheduler), for messages
+    component: str = ""
 
 
 @dataclass
@@ -122,9 +146,10 @@ class PassSource:
 
     source: str
     dependencies: tuple[str, ...]
-    passes: list[tuple[str, str]] = field(default_factory=list)
-    rates_args: tuple[str, ...] = BASE_ARGS
+    passes: list[tuple[str, str, str]] = field(default_factory=list)
+    rates_args: tuple[str, ...] = ()
     extra_passes: tuple[PassSpec, ...] = ()
+    dim: int = 2
 
 
 def import_line(module: str, name: str, alias: str) -> str:
@@ -136,26 +161,48 @@ def _indent(code: str, spaces: int) -> str:
     return textwrap.indent(code, " " * spaces) + "\n" if code else ""
 
 
-def _candidates(body: str, distances: bool = True) -> str:
-    """Source, at indentation 0, of the loop over the candidates j of particle i (the 3×3
-    cells around i's cell (cx, cy), a row of three cells at a time) with ``body`` inside;
-    with ``distances`` it first sets rx, ry (x_i − x_j) and r2."""
-    inner = "rx = xi - pos[0, j]\nry = yi - pos[1, j]\nr2 = rx * rx + ry * ry\n" if distances else ""
+def cell_of_i(dim: int) -> str:
+    """Source that splits particle i's cell key ``c`` into (cx, cy[, cz])."""
+    if dim == 2:
+        return "cy = c // ncx\ncx = c - cy * ncx\n"
+    return "ncxy = ncx * ncy\ncz = c // ncxy\ncxy = c - cz * ncxy\ncy = cxy // ncx\ncx = cxy - cy * ncx\n"
+
+
+def candidates(body: str, dim: int, distances: bool = True) -> str:
+    """Source, at indentation 0, of the loop over the candidates j of particle i (the 3^d
+    cells around i's cell, a row of three contiguous cells at a time) with ``body`` inside;
+    with ``distances`` it first sets x_ij[k] (x_i − x_j) and r2."""
+    inner = "x_ij[k] = x_i[k] - pos[k, j]\nr2 = dot(x_ij, x_ij)\n" if distances else ""
     inner += textwrap.dedent(body).strip("\n")
-    return (f"for row in range(-1, 2):\n    base = (cy + row) * ncx + cx\n    for j in {J_RANGE}:\n"
-            + textwrap.indent(inner, " " * 8) + "\n")
+    loop = f"for j in {J_RANGE}:\n" + textwrap.indent(inner, "    ") + "\n"
+    if dim == 2:
+        return ("for row in range(-1, 2):\n    base = (cy + row) * ncx + cx\n"
+                + textwrap.indent(loop, "    "))
+    return ("for layer in range(-1, 2):\n    for row in range(-1, 2):\n"
+            "        base = ((cz + layer) * ncy + cy + row) * ncx + cx\n" + textwrap.indent(loop, "        "))
+
+
+def grid_args(dim: int) -> tuple[str, ...]:
+    """The cell-grid arguments of a neighbour pass: cell, cell_start and the grid widths."""
+    return ("cell", "cell_start", "ncx", "ncy") if dim == 3 else ("cell", "cell_start", "ncx")
 
 
 def neighbour_pass(func: str, args: tuple[str, ...], i_setup: str, pair: str, i_final: str,
-                   i_filter: str = "True", radius: str = "kp[1]", branch_free: bool = False) -> str:
-    """Source of a gather-form ``prange`` pass over particles i and their neighbours j.
+                   i_filter: str = "True", radius: str = "kp[1]", branch_free: bool = False,
+                   dim: int = 2) -> str:
+    """Source (vector notation) of a gather-form ``prange`` pass over particles i and their
+    neighbours j.
 
-    In ``pair`` the names rx, ry (x_i − x_j), r2, r (< ``radius``), i and j are defined;
-    particles for which ``i_filter`` is false are skipped. ``args`` must include pos, cell,
-    cell_start, ncx and whatever ``radius`` uses. With ``branch_free`` there is no distance
-    test: ``pair`` runs for every candidate of the 3×3 cells, the self pair (r = 0)
-    included, and must itself add zero beyond the support (e.g. through ``kernel_fq``).
+    In ``pair`` the names x_ij[k] (x_i − x_j), r2, r (< ``radius``), i and j are defined,
+    in ``i_setup`` and ``i_final`` x_i[k]; particles for which ``i_filter`` is false are
+    skipped. ``args`` must include pos and :func:`grid_args` and whatever ``radius`` uses.
+    With ``branch_free`` there is no distance test: ``pair`` runs for every candidate of the
+    3^d cells, the self pair (r = 0) included, and must itself add zero beyond the support
+    (e.g. through ``kernel_fq``).
     """
+    missing = [a for a in ("pos", *grid_args(dim)) if a not in args]
+    if missing:
+        raise ValueError(f"neighbour pass {func!r} needs argument(s) {missing}")
     pair = "r = sqrt(r2)\n" + textwrap.dedent(pair).strip("\n")
     body = pair if branch_free else "if r2 < rad2:\n" + textwrap.indent(pair, "    ")
     return f'''
@@ -168,63 +215,103 @@ def {func}({", ".join(args)}):
         c = cell[i]
         if c == sentinel or not ({i_filter}):
             continue
-        xi = pos[0, i]
-        yi = pos[1, i]
-{_indent(i_setup, 8)}        cy = c // ncx
-        cx = c - cy * ncx
-{_indent(_candidates(body), 8)}{_indent(i_final, 8)}'''
-
-
-_PAIR_POINTS = ("fluid_pair_pre", "fluid_grad", "fluid_continuity", "fluid_visc_velocity",
-                "fluid_momentum")
+        x_i[k] = pos[k, i]
+{_indent(i_setup, 8)}{_indent(cell_of_i(dim), 8)}{_indent(candidates(body, dim), 8)}{_indent(i_final, 8)}'''
 
 
 def _code_at(terms: list[Term], point: str, spaces: int) -> str:
     return "".join(_indent(textwrap.dedent(t.code[point]).strip("\n"), spaces) for t in terms if point in t.code)
 
 
-def _fluid_loop(terms: list[Term], spaces: int, with_i_code: bool = True) -> str:
+def _fluid_loop(terms: list[Term], spaces: int, dim: int, with_i_code: bool = True) -> str:
     """The neighbour loop of a fluid particle i in the rates pass, with the terms' code at
     the insertion points; branch-free when every term with pair code allows it."""
-    branch_free = all(t.branch_free for t in terms if any(pt in t.code for pt in _PAIR_POINTS))
+    branch_free = all(t.branch_free for t in terms if any(pt in t.code for pt in PAIR_POINTS))
     if branch_free:
         pair_test = "# branch-free: the self pair and pairs beyond the support add exactly 0\nif True:"
     else:
         pair_test = "if r2 < rs2 and r2 > 0.0:"
-    grad = _code_at(terms, "fluid_grad", 0) or "gcx = gxij\ngcy = gyij\ngmx = gxij\ngmy = gyij\n"
-    visc_velocity = _code_at(terms, "fluid_visc_velocity", 0) or "vvx = vx\nvvy = vy\n"
+    grad = _code_at(terms, "fluid_grad", 0) or "gradc[k] = gradW[k]\ngradm[k] = gradW[k]\n"
+    visc_velocity = _code_at(terms, "fluid_visc_velocity", 0) or "vv_ij[k] = v_ij[k]\n"
     body = (
-        "r = sqrt(r2)\nmj = mass[j]\n"
+        "r = sqrt(r2)\nm_j = mass[j]\nrho_j = rho[j]\n"
         + _code_at(terms, "fluid_pair_pre", 0)
-        + "f = dw_norm * inv_h * kernel_fq(r * inv_h)\ngxij = f * rx\ngyij = f * ry\n"
+        + "f = dw_norm * inv_h * kernel_fq(r * inv_h)\ngradW[k] = f * x_ij[k]\n"
         + grad
-        + "vx = vxi - vel[0, j]\nvy = vyi - vel[1, j]\nrhoj = rho[j]\nd += mj * (vx * gcx + vy * gcy)\n"
+        + "v_ij[k] = v_i[k] - vel[k, j]\ndrho_i += m_j * dot(v_ij, gradc)\n"
         + _code_at(terms, "fluid_continuity", 0)
         + visc_velocity
-        + "pij = pi_r2 + pr2[j]\n"
+        + "pij = pr2_i + pr2[j]\n"
         + _code_at(terms, "fluid_momentum", 0)
-        + "ax -= mj * pij * gmx\nay -= mj * pij * gmy"
+        + "acc_i[k] -= m_j * pij * gradm[k]"
     )
-    out = _indent(_candidates(pair_test + "\n" + textwrap.indent(body, "    ")), spaces)
+    out = _indent(candidates(pair_test + "\n" + textwrap.indent(body, "    "), dim), spaces)
     if with_i_code:
         out = _code_at(terms, "fluid_i", spaces) + out + _code_at(terms, "fluid_final", spaces)
     return out
 
 
+def pass_arrays(spec: PassSpec) -> tuple[set[str], set[str]]:
+    """(arguments the pass reads, arguments it assigns) from its source: an argument that is
+    subscript-assigned anywhere in the source is written, every other one read."""
+    tree = ast.parse(textwrap.dedent(spec.source))
+    written = set()
+    for node in ast.walk(tree):
+        targets = node.targets if isinstance(node, ast.Assign) else (
+            [node.target] if isinstance(node, (ast.AugAssign, ast.AnnAssign)) else [])
+        for t in targets:
+            if isinstance(t, ast.Subscript) and isinstance(t.value, ast.Name):
+                written.add(t.value.id)
+    args = set(spec.args)
+    return args - written, args & written
+
+
+def check_phase_order(passes: list[PassSpec]) -> list[PassSpec]:
+    """The per-evaluation passes sorted by phase (stable within a phase), checked so that
+    every pass reads fields of the current evaluation: a pass that reads an array which a
+    later pass assigns is an error, and so is a pass that assigns ρ without p and p/ρ² (the
+    ``eos`` phase's outputs, which every later pass reads)."""
+    for ps in passes:
+        if ps.phase not in PHASES or ps.phase in ("eos", "rates"):
+            raise ValueError(f"pass {ps.name!r}: phase {ps.phase!r} is not one a component may use; "
+                             f"allowed: {[p for p in PHASES if p not in ('eos', 'rates')]}")
+    order = sorted((ps for ps in passes if ps.phase not in ("integrate", "filters")),
+                   key=lambda ps: PHASES.index(ps.phase))
+    for a_idx, a in enumerate(order):
+        reads, writes = pass_arrays(a)
+        if "rho" in writes and not {"p", "pr2"} <= writes:
+            raise ValueError(f"pass {a.name!r} ({a.phase}) assigns rho but not p and pr2: later passes "
+                             "would read a pressure of another density")
+        for b in order[a_idx + 1:]:
+            stale = reads & pass_arrays(b)[1]
+            if stale:
+                raise ValueError(f"pass {a.name!r} (phase {a.phase}) reads {sorted(stale)}, which pass "
+                                 f"{b.name!r} (phase {b.phase}) assigns later in the evaluation: "
+                                 "declare the passes' phases so that fields are written before they are read")
+    return order
+
+
 def generate(components: dict, dim: int, terms: list[Term]) -> PassSource:
     """Source of ``pressure_pass``, ``rates_pass`` and the terms' passes for these components.
+
+    The terms' snippets are first checked against the vocabulary
+    (:func:`sphkit.physics.vocabulary.check_terms`); then the whole module is written in the
+    vector notation and expanded for ``dim`` (:func:`sphkit.codegen.expand_vectors`).
 
     The gradient factor (dW/dr)/r = σ/h^(d+2)·F(q), F = (dw/dq)/q, comes from the kernel's
     ``gradient_factor`` (division-free) or, if it has none, from a generated ``kernel_fq``
     that divides dw/dq by q (0 at q = 0, where it multiplies x_ii = 0). Both are zero beyond
     the support. The fluid neighbour loop is *branch-free* when every term with pair code
-    declares ``branch_free``: every candidate of the 3×3 cells is then summed, the self pair
+    declares ``branch_free``: every candidate of the 3^d cells is then summed, the self pair
     and the pairs beyond the support adding exactly 0 (x_ii = 0, f = 0). Without the branch
     LLVM vectorises the whole pair body (packed sqrt and FMAs). Otherwise the loop keeps the
     test ``0 < r² < support²``.
     """
-    if dim != 2:
-        raise NotImplementedError(f"the compiled passes support dim = 2 only, got dim = {dim}")
+    from sphkit.codegen import expand_vectors
+    from sphkit.physics.vocabulary import check_terms
+
+    if dim not in (2, 3):
+        raise ValueError(f"the compiled passes support dim = 2 or 3, got dim = {dim}")
     kernel, eos = components["kernel"], components["eos"]
     w_name, dwdq_name = kernel.shape_names(dim)
     kmod, emod = type(kernel).__module__, type(eos).__module__
@@ -244,6 +331,7 @@ def generate(components: dict, dim: int, terms: list[Term]) -> PassSource:
             raise ValueError(f"term(s) {users} need the local sound speed c(ρ), which eos kind "
                              f"{eos.kind!r} does not define (EquationOfState.sound_speed_name); "
                              "choose an equation of state that does (tait, linear)")
+    check_terms(terms, sound_speed=bool(eos.sound_speed_name))
     if fq is not None:
         imports.append(import_line(kmod, fq.__name__, "kernel_fq"))
         fq_source = ""
@@ -257,57 +345,60 @@ def kernel_fq(q):
     return kernel_dwdq(q) / q if q > 0.0 else 0.0
 '''
     deps = {kmod, emod, "sphkit.particles", __name__}
-    args = list(BASE_ARGS)
+    for comp in components.values():
+        deps.update(comp.jit_sources())
+    args = list(base_args(dim))
     extra_passes: list[PassSpec] = []
     wall_tags: list[str] = []
-    known = {"fluid_i", "fluid_pair_pre", "fluid_grad", "fluid_continuity", "fluid_visc_velocity",
-             "fluid_momentum", "fluid_final", "pressure_rho"}
     for t in terms:
         imports += [i for i in t.imports if i not in imports]
         deps.update(t.dependencies)
         args += [a for a in t.args if a not in args]
-        unknown = set(t.code) - known
-        if unknown:
-            raise ValueError(f"term {t.name!r}: unknown insertion point(s) {sorted(unknown)}; "
-                             f"known: {sorted(known)}")
         extra_passes += t.passes
         wall_tags += [w for w in t.continuity_tags if w not in wall_tags]
+    names = [ps.func for ps in extra_passes]
+    dup = sorted({x for x in names if names.count(x) > 1})
+    if dup:
+        raise ValueError(f"two passes are both named {dup}: " + ", ".join(
+            f"{ps.name!r}" for ps in extra_passes if ps.func in dup))
+    order = check_phase_order(extra_passes)
     near_tags = [w for t in terms for w in t.pair_near_tags]
     near_tags = [w for i, w in enumerate(near_tags) if w not in near_tags[:i]]
-    fluid_loop = _fluid_loop(terms, 12)
+    fluid_loop = _fluid_loop(terms, 12, dim)
     if near_tags:
         # the near-only pair code is needed only where such a neighbour is a candidate
         far_terms = [t if not t.pair_near_tags else
-                     Term(t.name, code={k: v for k, v in t.code.items() if k not in _PAIR_POINTS})
+                     Term(t.name, code={k: v for k, v in t.code.items() if k not in PAIR_POINTS})
                      for t in terms]
         near_test = " or ".join(f"tag[j] == {w}" for w in near_tags)
         fluid_loop = (
-            _indent("n_near = 0\n" + _candidates(f"n_near += 1 if ({near_test}) else 0", distances=False)
+            _indent("n_near = 0\n" + candidates(f"n_near += 1 if ({near_test}) else 0", dim, distances=False)
                     + "if n_near > 0:", 12)
-            + _fluid_loop(terms, 16, with_i_code=False)
+            + _fluid_loop(terms, 16, dim, with_i_code=False)
             + _indent("else:", 12)
-            + _fluid_loop(far_terms, 16, with_i_code=False))
+            + _fluid_loop(far_terms, 16, dim, with_i_code=False))
         fluid_loop = _code_at(terms, "fluid_i", 12) + fluid_loop + _code_at(terms, "fluid_final", 12)
-    wall_test = " or ".join(f"ti == {w}" for w in wall_tags) or "False"
     wall_loop = ""
     # branch-free as the fluid loop: the fluid test is a select, not a branch
-    wall_pair = _candidates("""
+    wall_pair = candidates("""
         mf = mass[j] if tag[j] == FLUID else 0.0
         f = mf * dw_norm * inv_h * kernel_fq(sqrt(r2) * inv_h)
-        d += f * ((vxi - vel[0, j]) * rx + (vyi - vel[1, j]) * ry)
-        """)
+        drho_i += f * sum((v_i[m] - vel[m, j]) * x_ij[m] for m in dims)
+        """, dim)
     if wall_tags:
-        wall_loop = f'''        elif {wall_test}:
+        wall_loop = f'''        elif tag_mode[tag_i] == {MODE_CONTINUITY}:
             # continuity-evolved wall particle: continuity from fluid neighbours only; most
             # wall particles have no fluid candidate, and a count of tags is cheaper than the sum
             n_fluid = 0
-{_indent(_candidates("n_fluid += 1 if tag[j] == FLUID else 0", distances=False), 12)}            if n_fluid > 0:
+{_indent(candidates("n_fluid += 1 if tag[j] == FLUID else 0", dim, distances=False), 12)}            if n_fluid > 0:
 {_indent(wall_pair, 16)}'''
     pass_sources = "\n".join(textwrap.dedent(ps.source) for ps in extra_passes)
     pressure_rho = _code_at(terms, "pressure_rho", 0)
-    pressure_body = _indent("rhoe = rho[i]\n" + pressure_rho + "pi = eos_pressure(rhoe, ep)" if pressure_rho
+    pressure_body = _indent("tag_i = tag[i]\nrho_i = rho[i]\nrhoe = rho_i\n" + pressure_rho
+                            + "pi = eos_pressure(rhoe, ep)" if pressure_rho
                             else "pi = eos_pressure(rho[i], ep)", 8)
     source = f'''"""Generated by sphkit.physics.wcsph; do not edit.
+dim: {dim}
 components: {", ".join(f"{s}={c.kind}" for s, c in components.items())}
 terms: {", ".join(t.name for t in terms) or "-"}
 """
@@ -336,38 +427,33 @@ def rates_pass({", ".join(args)}):
     dw_norm = kp[3]
     sentinel = cell_start.shape[0] - 2
     for i in prange(n):
-        ti = tag[i]
+        tag_i = tag[i]
         c = cell[i]
         drho[i] = 0.0
-        acc[0, i] = 0.0
-        acc[1, i] = 0.0
+        acc[k, i] = 0.0
         if c == sentinel:
             continue
-        xi = pos[0, i]
-        yi = pos[1, i]
-        vxi = vel[0, i]
-        vyi = vel[1, i]
-        rhoi = rho[i]
-        pi_r2 = pr2[i]
-        cy = c // ncx
-        cx = c - cy * ncx
-        d = 0.0
-        ax = 0.0
-        ay = 0.0
-        if ti == FLUID:
-{fluid_loop}            acc[0, i] = ax + gx
-            acc[1, i] = ay + gy
-{wall_loop}        drho[i] = d
+        x_i[k] = pos[k, i]
+        v_i[k] = vel[k, i]
+        rho_i = rho[i]
+        pr2_i = pr2[i]
+{_indent(cell_of_i(dim), 8)}        drho_i = 0.0
+        acc_i[k] = 0.0
+        if tag_mode[tag_i] == {MODE_MOVES}:
+{fluid_loop}            acc[k, i] = acc_i[k] + g[k]
+{wall_loop}        drho[i] = drho_i
 
 {pass_sources}
 '''
+    source = expand_vectors(source, dim)
     pressure_what = "; ".join(t.pressure_description for t in terms if t.pressure_description)
-    passes = [("pressure", f"p = {eos.kind}(ρ) for every particle" + (f"; {pressure_what}" if pressure_what else ""))]
-    passes += [(ps.name, ps.description) for ps in extra_passes if ps.when == "pre_rates"]
+    passes = [("eos", "pressure", f"p = {eos.kind}(ρ) for every particle" + (f"; {pressure_what}" if pressure_what else ""))]
+    passes += [(ps.phase, ps.name, ps.description) for ps in order if PHASES.index(ps.phase) < PHASES.index("rates")]
     described = ["continuity Σ m_j v_ij·∇W", "pressure gradient"]
     described += [t.description for t in terms if t.description]
     described.append("gravity")
     walls = f"; walls ({', '.join(w.lower() for w in wall_tags)}): continuity from fluid neighbours" if wall_tags else ""
-    passes.append(("rates", "fluid: " + " + ".join(described) + walls))
-    passes += [(ps.name, ps.description) for ps in extra_passes if ps.when == "post_rates"]
-    return PassSource(source, tuple(sorted(deps)), passes, tuple(args), tuple(extra_passes))
+    passes.append(("rates", "rates", "fluid: " + " + ".join(described) + walls))
+    passes += [(ps.phase, ps.name, ps.description) for ps in order if ps.phase == "post_rates"]
+    return PassSource(source, tuple(sorted(deps)), passes, tuple(args), tuple(order)
+                      + tuple(ps for ps in extra_passes if ps.phase in ("integrate", "filters")), dim)

@@ -17,9 +17,9 @@ import yaml
 from numba import njit, prange
 
 from sphkit.neighbors import CellGrid, CellList
-from sphkit.particles import FLUID, LOST, TAG_NAMES
+from sphkit.particles import FLUID, LOST
 from sphkit.physics.wcsph import PHASES
-from sphkit.scheduler import build_plan, initial_particles, tag_mode_array
+from sphkit.scheduler import build_plan, initial_particles, tag_arrays
 
 
 #: cells are this fraction larger than the kernel support, so that the cell list of a step's
@@ -37,7 +37,7 @@ class RunAborted(RuntimeError):
 @njit(parallel=True, cache=True, error_model="numpy")
 def fluid_stats(vel, acc, rho, mass, tag):
     """(max |v| [m/s], max |a| [m/s²], min ρ, max ρ, kinetic energy [J], fluid mass, n lost,
-    n non-finite) over fluid particles, in any dimension (vel, acc: (d, n))."""
+    n non-finite, n fluid) over fluid particles, in any dimension (vel, acc: (d, n))."""
     n = rho.shape[0]
     dim = vel.shape[0]
     vmax2 = 0.0
@@ -48,12 +48,14 @@ def fluid_stats(vel, acc, rho, mass, tag):
     mtot = 0.0
     lost = 0
     bad = 0
+    nf = 0
     for i in prange(n):
         t = tag[i]
         if t == LOST:
             lost += 1
         if t != FLUID:
             continue
+        nf += 1
         v2 = 0.0
         a2 = 0.0
         for c in range(dim):
@@ -68,7 +70,7 @@ def fluid_stats(vel, acc, rho, mass, tag):
         rmax = max(rmax, rho[i])
         ke += 0.5 * mass[i] * v2
         mtot += mass[i]
-    return math.sqrt(vmax2), math.sqrt(amax2), rmin, rmax, ke, mtot, lost, bad
+    return math.sqrt(vmax2), math.sqrt(amax2), rmin, rmax, ke, mtot, lost, bad, nf
 
 
 @dataclass
@@ -81,6 +83,7 @@ class Stats:
     fluid_mass: float
     n_lost: int
     n_bad: int
+    n_fluid: int
 
 
 class Simulation:
@@ -111,7 +114,7 @@ class Simulation:
         comps = self.plan.components
         self.integrator = comps["integrator"]
         kernel = comps["kernel"]
-        self.tag_mode = tag_mode_array(self.plan.terms)
+        self.tag_mode, self.tag_floor = tag_arrays(self.plan)
         self.params = {"kp": kernel.params(s.h, s.dim), "ep": comps["eos"].params(s.c0),
                        "g": tuple(float(x) for x in s.gravity), "ncx": self.grid.ncx, "ncy": self.grid.ncy,
                        "tag_mode": self.tag_mode, **self.plan.params}
@@ -126,7 +129,6 @@ class Simulation:
                           if x.phase == "filters"]
         self._term_diagnostics = {k: v for t in self.plan.terms for k, v in t.diagnostics.items()}
         self._term_fields = {k: v for t in self.plan.terms for k, v in t.fields.items()}
-        self.rho_floor = comps["boundary"].wall_density_floor(s.rho0)
         for name in ("pos0", "vel0"):
             self.particles.zeros(name, vector=True)
         self.particles.zeros("rho00")
@@ -211,35 +213,49 @@ class Simulation:
         for slot, comp in self.plan.components.items():
             attrs[f"component_{slot}"] = comp.kind
         for key, value in self.scales.__dict__.items():
-            attrs[f"scale_{key}"] = list(value) if isinstance(value, tuple) else value
-        tags = sorted(TAG_NAMES)
+            if key != "tags":
+                attrs[f"scale_{key}"] = list(value) if isinstance(value, tuple) else value
+        table = self.scales.tags
+        tags = sorted(table.values.items(), key=lambda kv: kv[1])
+        flags = {"flag_values": np.array([v for _, v in tags], dtype=np.int8),
+                 "flag_meanings": " ".join(k.lower() for k, _ in tags)}
+        geo = self.plan.geometry
+        static = {"mass": pa.in_id_order("mass"), "tag": pa.in_id_order("tag")}
+        static_attrs = {"tag": flags}
+        if geo.body is not None:
+            static["body"] = geo.body  # particle ids are the initial order, fluid then walls
+            static_attrs["body"] = {"flag_values": np.arange(len(geo.body_names), dtype=np.int16),
+                                    "flag_meanings": " ".join(geo.body_names)}
         self.writer = RunWriter(
             self.output_path, self.n_total, self.scales.dim,
-            static={"mass": pa.in_id_order("mass"), "tag": pa.in_id_order("tag")},
+            static=static,
             attrs=attrs,
-            fields=("position", "velocity", "density", "pressure", "lost", *self._term_fields),
+            fields=("position", "velocity", "density", "pressure", "lost", "state", *self._term_fields),
             diagnostics=("kinetic_energy", "total_mass", "max_speed", "n_lost", "dt",
                          "density_min", "density_max", *self._term_diagnostics),
             metadata={"density_min": ("kg m-3", "minimum fluid density"),
+                      "state": ("1", "current tag of each particle (values and meanings as for tag: "
+                                + ", ".join(f"{v} {k.lower()}" for k, v in tags) + ")"),
+                      "body": ("1", "index of the particle's body (meanings: its flag_meanings)"),
                       "density_max": ("kg m-3", "maximum fluid density"),
                       **{k: v[:2] for k, v in self._term_diagnostics.items()},
                       **{k: v[1:] for k, v in self._term_fields.items()}},
-            static_attrs={"tag": {"flag_values": np.array(tags, dtype=np.int8),
-                                  "flag_meanings": " ".join(TAG_NAMES[t] for t in tags)}},
+            static_attrs=static_attrs,
             # the engine's own integer variables; a term's field or diagnostic is stored with
             # the dtype of its array or of the value its function returns (int → int64)
-            dtypes={"lost": np.int8, "n_lost": np.int64},
+            dtypes={"lost": np.int8, "state": np.int8, "n_lost": np.int64},
         )
 
     def write_frame(self, dt: float) -> None:
         pa = self.particles
         self.update_pressure()  # p of the current ρ
         st = self.stats()
-        lost = (pa.in_id_order("tag") == LOST).astype(np.int8)
+        state = pa.in_id_order("tag")
+        lost = (state == LOST).astype(np.int8)
         self.writer.write_frame(
             self.t,
             {"position": pa.in_id_order("pos"), "velocity": pa.in_id_order("vel"),
-             "density": pa.in_id_order("rho"), "pressure": pa.in_id_order("p"), "lost": lost,
+             "density": pa.in_id_order("rho"), "pressure": pa.in_id_order("p"), "lost": lost, "state": state,
              **{k: pa.in_id_order(v[0]) for k, v in self._term_fields.items()}},
             {"kinetic_energy": st.kinetic_energy, "total_mass": st.fluid_mass, "max_speed": st.vmax,
              "n_lost": st.n_lost, "dt": dt, "density_min": st.rho_min, "density_max": st.rho_max,
@@ -257,8 +273,9 @@ class Simulation:
         if st.rho_min < (1 - g.density_tolerance) * rho0 or st.rho_max > (1 + g.density_tolerance) * rho0:
             return (f"fluid density left [{(1 - g.density_tolerance) * rho0:g}, {(1 + g.density_tolerance) * rho0:g}] "
                     f"kg/m3 (run.guard.density_tolerance = {g.density_tolerance}): min {st.rho_min:.6g}, max {st.rho_max:.6g}")
-        if st.n_lost > g.max_lost_fraction * self.n_fluid:
-            return (f"{st.n_lost} of {self.n_fluid} fluid particles left the domain "
+        n_fluid = st.n_fluid + st.n_lost  # fluid now, including particles that left the domain
+        if st.n_lost > g.max_lost_fraction * n_fluid:
+            return (f"{st.n_lost} of {n_fluid} fluid particles left the domain "
                     f"(run.guard.max_lost_fraction = {g.max_lost_fraction})")
         return None
 
@@ -312,7 +329,7 @@ class Simulation:
             "startup_seconds": self.startup_seconds,
             "rate_evaluations": self.evaluations,
             "particles": self.n_total,
-            "fluid_particles": self.n_fluid,
+            "fluid_particles": st.n_fluid,
             "force_evaluations_per_second": self.n_total * self.evaluations / wall if wall > 0 else float("nan"),
             "frames": n_frames,
             "n_lost": st.n_lost,

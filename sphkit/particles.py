@@ -9,8 +9,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-# Tags (int8). Walls of every boundary model are non-fluid tags; LOST marks a fluid particle
-# that left the domain: it is frozen, counted and reported, never dropped.
+# Tags (int8). The core's own: FLUID, INACTIVE (a preallocated slot not in play) and LOST (a
+# fluid particle that left the domain: frozen, counted and reported, never dropped). The
+# built-in wall tags DUMMY, REPULSIVE and INLET are registered by the components that make
+# such particles; a component may register more (:class:`TagTable`).
 FLUID = 0
 DUMMY = 1
 REPULSIVE = 2
@@ -20,6 +22,54 @@ LOST = 5
 
 TAG_NAMES = {FLUID: "fluid", DUMMY: "dummy", REPULSIVE: "repulsive", INLET: "inlet",
              INACTIVE: "inactive", LOST: "lost"}
+
+#: tags of particles that take part in the SPH sums of fluid neighbours (m_j ≠ 0), by name
+_BUILTIN_IN_SUMS = {"FLUID": True, "DUMMY": True, "REPULSIVE": False, "INLET": True,
+                    "INACTIVE": False, "LOST": False}
+
+
+class TagTable:
+    """The tags of one scene: name → int8 value, with what each means.
+
+    The built-in names keep their values (above); every further name (a component's own tag,
+    or the copy of a built-in wall tag for a second wall model in the scene, e.g.
+    ``DUMMY_1``) gets the next free value. ``in_sums`` says whether particles of the tag
+    enter the SPH sums of their fluid neighbours (REPULSIVE rows act by a force only).
+    """
+
+    def __init__(self):
+        self.values: dict[str, int] = {name.upper(): v for v, name in TAG_NAMES.items()}
+        self.in_sums: dict[str, bool] = dict(_BUILTIN_IN_SUMS)
+        self.owner: dict[str, str] = {}
+
+    def add(self, name: str, in_sums: bool = True, owner: str = "") -> int:
+        """Register tag ``name`` (upper case, a Python identifier); returns its value."""
+        if not name.isidentifier() or name != name.upper():
+            raise ValueError(f"tag name {name!r} must be an upper-case identifier")
+        if name in self.values:
+            if name in self.owner and self.owner[name] != owner:
+                raise ValueError(f"tag {name!r} is registered by {self.owner[name]} and {owner}")
+            return self.values[name]
+        value = max(self.values.values()) + 1
+        if value > 127:
+            raise ValueError("more than 128 tags in one scene")
+        self.values[name] = value
+        self.in_sums[name] = in_sums
+        self.owner[name] = owner
+        return value
+
+    def name(self, value: int) -> str:
+        for k, v in self.values.items():
+            if v == value:
+                return k
+        raise KeyError(value)
+
+    def names_not_in_sums(self) -> tuple[str, ...]:
+        return tuple(k for k, v in self.values.items() if not self.in_sums[k] and k not in ("INACTIVE", "LOST"))
+
+    def constants_source(self) -> str:
+        """Python source defining the non-built-in tags as module constants."""
+        return "".join(f"{k} = {v}\n" for k, v in self.values.items() if v not in TAG_NAMES)
 
 
 @njit(parallel=True, cache=True, error_model="numpy")

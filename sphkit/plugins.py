@@ -29,6 +29,7 @@ BUILTIN_PLUGINS = (
     "sphkit.physics.boundaries",
     "sphkit.physics.integrators",
     "sphkit.physics.cases",
+    "sphkit.physics.bodies",
 )
 
 

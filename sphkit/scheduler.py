@@ -8,13 +8,14 @@ c0, the lattice, the cell grid and the time step. Nothing downstream recomputes 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from sphkit.codegen import load_generated
 from sphkit.config.model import SLOTS
-from sphkit.particles import FLUID, TAG_NAMES
+from sphkit.particles import FLUID, TAG_NAMES, TagTable
+from sphkit.scene import assemble, namespace_terms, wall_instances
 from sphkit.physics.wcsph import MODE_CONTINUITY, MODE_FIXED, MODE_MOVES
 
 
@@ -34,6 +35,8 @@ class Scales:
     wall_layers: int
     depth: float  #: reference depth H [m]
     dt0: float  #: the first time step [s]
+    #: the scene's tags (:class:`~sphkit.particles.TagTable`)
+    tags: object = field(default=None, compare=False, repr=False)
 
 
 @dataclass
@@ -72,11 +75,19 @@ class Plan:
         lines += [
             "scales:",
             f"  dx = {s.dx:g} m, h = {s.h:g} m, support = {s.support_radius:g} m, "
-            f"mass = {s.mass:g} kg/m^{3 - s.dim}",
+            f"mass = {s.mass:g} kg" + (f"/m^{3 - s.dim}" if s.dim < 3 else ""),
             f"  rho0 = {s.rho0:g} kg/m3, c0 = {s.c0:g} m/s, g = {list(s.gravity)} m/s2, "
             f"nu_equiv = {s.nu:.3g} m2/s, first dt = {s.dt0:.3g} s",
             f"  particles: {g.fluid.shape[1]} fluid, {g.walls.shape[1]} wall "
             f"({s.wall_layers} layers)",
+            "bodies:",
+        ]
+        counts = np.bincount(g.body, minlength=len(g.body_names)) if g.body is not None else []
+        for idx, name in enumerate(g.body_names):
+            model = next((w.label for w in getattr(self, "instances", []) if any(b.label() == name for b in w.bodies)),
+                         "fluid")
+            lines.append(f"  {name:<15} {int(counts[idx]):>9} particles  {model}")
+        lines += [
             "step plan:",
         ]
         lines += [f"  {i + 1}. [{phase}] {name}: {what}" for i, (phase, name, what) in enumerate(self.stages)]
@@ -100,26 +111,35 @@ def build_plan(config) -> Plan:
     support = kernel.support * h
     c0 = eos.sound_speed(case.expected_speed())
     nu = visc.kinematic_viscosity(h, c0, dim)
-    layers = boundary.n_layers(support, dx)
+    table = TagTable()
+    instances = wall_instances(case.bodies(), boundary, table, support, dx)
+    layers = max((w.model.n_layers(support, dx) for w in instances), default=0)
     g = case.gravity_vector()
     scales = Scales(
         dim=dim, dx=dx, h=h, support_radius=support, mass=eos.rho0 * dx**dim, rho0=eos.rho0,
         c0=c0, gravity=g, nu=nu, wall_layers=layers, depth=case.reference_depth(),
-        dt0=integ.time_step(h, c0, 0.0, math.hypot(*g), nu),
+        dt0=integ.time_step(h, c0, 0.0, math.hypot(*g), nu), tags=table,
     )
-    geometry = case.build(boundary.wall_layers(support, dx))
+    geometry = assemble(case, instances, support, dx, table)
     terms = []
     for slot in SLOTS:
+        if slot == "boundary":
+            for w in instances:
+                for t in namespace_terms(w.model.wcsph_terms(scales), w.suffix, w.tag_names):
+                    t.component = w.label
+                    terms.append(t)
+            continue
         for t in comps[slot].wcsph_terms(scales):
             t.component = f"{slot}={comps[slot].kind}"
             terms.append(t)
-    pass_source = generate(comps, dim, terms)
+    pass_source = generate(comps, dim, terms, tags=table)
     cells = "27" if dim == 3 else "9"
     stages = [("neighbours", "neighbours",
                f"cell list (cells ≥ {support:g} m, {cells} per search) by counting sort; particles reordered by cell")]
     stages += pass_source.passes
-    moves = sorted(TAG_NAMES[t] for t, m in tag_modes(terms).items() if m == MODE_MOVES)
-    dens = sorted(TAG_NAMES[t] for t, m in tag_modes(terms).items() if m == MODE_CONTINUITY)
+    modes = tag_modes(terms, table)
+    moves = sorted(table.name(t).lower() for t, m in modes.items() if m == MODE_MOVES)
+    dens = sorted(table.name(t).lower() for t, m in modes.items() if m == MODE_CONTINUITY)
     stages.append((
         "integrate", integ.kind, f"{integ.evaluations_per_step} rate evaluation(s) per step, "
         + (f"fixed dt = {integ.dt:g} s" if integ.dt else
@@ -127,35 +147,46 @@ def build_plan(config) -> Plan:
            + (f", viscous {integ.viscous_factor}" if nu > 0 else "") + ")")
         + f"; moves {', '.join(moves)}" + (f"; density of {', '.join(dens)}" if dens else ""),
     ))
-    if boundary.wall_density_floor(eos.rho0) > -math.inf:
-        stages.append(("integrate", "wall clamp", "wall density kept ≥ ρ0 after each update"))
+    clamped = [w.label for w in instances if w.model.wall_density_floor(eos.rho0) > -math.inf]
+    if clamped:
+        stages.append(("integrate", "wall clamp", f"wall density kept ≥ ρ0 after each update ({'; '.join(clamped)})"))
     stages += [("filters", ps.name, f"after every {ps.every} steps (fresh neighbour build + pressure): {ps.description}")
                for ps in pass_source.extra_passes if ps.phase == "filters"]
     stages.append(("output", "output", f"netCDF frame every {config.output.every:g} s"))
-    return Plan(comps, scales, geometry, pass_source, stages, terms)
+    plan = Plan(comps, scales, geometry, pass_source, stages, terms)
+    plan.instances = instances
+    return plan
 
 
-def tag_modes(terms) -> dict[int, int]:
-    """Tag → what the rates pass and the integrators do with it (``MODE_*`` of
+def tag_modes(terms, table) -> dict[int, int]:
+    """Tag value → what the rates pass and the integrators do with it (``MODE_*`` of
     :mod:`sphkit.physics.wcsph`): fluid moves, the terms' ``continuity_tags`` integrate their
     density, every other tag is fixed."""
-    import sphkit.particles as particles
-
-    modes = {t: MODE_FIXED for t in TAG_NAMES}
-    modes[particles.FLUID] = MODE_MOVES
+    modes = {v: MODE_FIXED for v in table.values.values()}
+    modes[FLUID] = MODE_MOVES
     for t in terms:
         for name in t.continuity_tags:
-            modes[getattr(particles, name)] = MODE_CONTINUITY
+            modes[table.values[name]] = MODE_CONTINUITY
     return modes
 
 
-def tag_mode_array(terms) -> np.ndarray:
-    """:func:`tag_modes` as an int8 array indexed by tag."""
-    modes = tag_modes(terms)
-    out = np.zeros(max(modes) + 1, dtype=np.int8)
+def tag_arrays(plan) -> tuple[np.ndarray, np.ndarray]:
+    """(tag_mode int8, tag_floor float64) indexed by tag value: :func:`tag_modes`, and the
+    lower bound [kg m-3] the integrators keep on the density of each continuity-evolved tag
+    (its boundary model's ``wall_density_floor``; −∞ = none)."""
+    table = plan.scales.tags
+    modes = tag_modes(plan.terms, table)
+    size = max(table.values.values()) + 1
+    mode = np.zeros(size, dtype=np.int8)
+    floor = np.full(size, -np.inf)
     for t, m in modes.items():
-        out[t] = m
-    return out
+        mode[t] = m
+    for w in plan.instances:
+        rho_floor = w.model.wall_density_floor(plan.scales.rho0)
+        for value in w.tag_values.values():
+            if mode[value] == MODE_CONTINUITY:
+                floor[value] = rho_floor
+    return mode, floor
 
 
 def initial_particles(plan: Plan):
@@ -178,7 +209,7 @@ def initial_particles(plan: Plan):
     pa.add("p", p.astype(np.float64), transient=True)
     pa.zeros("pr2")  # p/ρ², filled by the pressure pass
     pa._transient.add("pr2")
-    pa.add("mass", np.full(n, s.mass))
+    pa.add("mass", s.rho0 * geo.volume if geo.volume is not None else np.full(n, s.mass))
     pa.add("tag", np.concatenate([np.full(nf, FLUID, np.int8), geo.wall_tags.astype(np.int8)]))
     pa.add("pid", np.arange(n, dtype=np.int64))
     pa.zeros("drho")

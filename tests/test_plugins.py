@@ -20,7 +20,9 @@ DAM_BREAK = Path(__file__).resolve().parents[1] / "configs" / "dam_break.yaml"
 
 #: built-in kinds every slot must have (at least) and the module that provides them
 BUILTINS = {
-    "case": ({"dam_break_2d", "hydrostatic_tank_2d"}, "sphkit.physics.cases"),
+    "case": ({"dam_break_2d", "hydrostatic_tank_2d", "dam_break_3d", "hydrostatic_tank_3d", "scene"},
+             "sphkit.physics.cases"),
+    "body": ({"fluid_block", "tank", "solid_block"}, "sphkit.physics.bodies"),
     "kernel": ({"wendland_c2", "wendland_c4", "cubic_spline", "quintic_spline"}, "sphkit.physics.kernels"),
     "corrector": ({"none"}, "sphkit.physics.correctors"),
     "density_filter": ({"none"}, "sphkit.physics.filters"),
@@ -106,7 +108,8 @@ def test_every_builtin_slot_has_its_kinds(builtin_registry, slot):
 
 
 def test_slots_match_the_config_model():
-    assert set(BUILTINS) == set(SLOTS)
+    # every config slot, plus the registry-only slot 'body' (the bodies of a scene)
+    assert set(BUILTINS) == set(SLOTS) | {"body"}
 
 
 def test_provider_attribution_example(builtin_registry):

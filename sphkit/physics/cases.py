@@ -15,7 +15,6 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from sphkit.config.base import Component
-from sphkit.geometry.lattice import box_walls, fill_box, fill_rectangle, tank_walls
 from sphkit.plugins import hookimpl
 
 Positive = Annotated[float, Field(gt=0)]
@@ -37,6 +36,11 @@ class CaseGeometry:
     wall_depth: np.ndarray
     #: initial fluid velocity (dim, n_fluid) [m s-1]; None = at rest
     fluid_velocity: np.ndarray | None = None
+    #: index into ``body_names`` of every particle, fluid first then walls (n,) int16
+    body: np.ndarray | None = None
+    body_names: tuple[str, ...] = ()
+    #: volume of every particle, fluid first then walls (n,) [m^d]; mass = ρ0·volume
+    volume: np.ndarray | None = None
 
 
 class Case(Component):
@@ -60,10 +64,26 @@ class Case(Component):
         """Depth H [m] used to scale hydrostatic pressure and times (√(H/g))."""
         raise NotImplementedError
 
-    def build(self, wall_layers: list) -> CaseGeometry:
-        """Particles of the scene; ``wall_layers`` (:class:`~sphkit.geometry.lattice.WallLayer`
-        list) comes from the boundary model."""
+    def bodies(self) -> list:
+        """The scene's bodies (:mod:`sphkit.physics.bodies`): fluid regions and wall bodies."""
         raise NotImplementedError
+
+    def hydrostatic_depth(self, pos: np.ndarray) -> np.ndarray:
+        """Depth [m] below the free surface at positions (d, n), for the hydrostatic start
+        p = ρ0 g·depth of fluid and wall particles; 0 = no initial pressure."""
+        return np.zeros(pos.shape[1])
+
+    def domain(self, margin: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """The box (lo, hi) [m] particles must stay in (a fluid particle leaving it is lost);
+        ``margin`` [m] is the depth of the wall layers behind the faces plus one dx."""
+        raise NotImplementedError
+
+    def build(self, wall_layers: list) -> CaseGeometry:
+        """The particles of the scene with one wall model for every wall body
+        (``wall_layers`` from it; :func:`sphkit.scene.assemble` does the general case)."""
+        from sphkit.scene import assemble_single
+
+        return assemble_single(self, wall_layers)
 
 
 class DamBreak2D(Case):
@@ -94,19 +114,19 @@ class DamBreak2D(Case):
     def reference_depth(self):
         return float(self.column[1])
 
-    def build(self, wall_layers):
-        dx = self.dx
-        fluid = fill_rectangle(0.0, 0.0, self.column[0], self.column[1], dx)
-        walls, wall_tags = tank_walls(self.tank[0], self.tank[1], wall_layers)
-        H = self.column[1]
-        fluid_depth = np.clip(H - fluid[1], 0.0, None)
-        under_column = walls[0] < self.column[0]
-        wall_depth = np.where(under_column, np.clip(H - walls[1], 0.0, None), 0.0)
-        margin = _margin(wall_layers, dx)
-        headroom = self.headroom if self.headroom is not None else 3.0 * H
-        return CaseGeometry(fluid, walls, wall_tags, (-margin, -margin),
-                            (self.tank[0] + margin, self.tank[1] + headroom), fluid_depth, wall_depth)
+    def bodies(self):
+        from sphkit.physics.bodies import FluidBlock, Tank
 
+        return [FluidBlock(name="column", lo=(0.0, 0.0), size=self.column), Tank(name="tank", size=self.tank)]
+
+    def hydrostatic_depth(self, pos):
+        # the column and the walls under it (x < column width) start hydrostatic
+        under_column = pos[0] < self.column[0]
+        return np.where(under_column, np.clip(self.column[1] - pos[1], 0.0, None), 0.0)
+
+    def domain(self, margin):
+        headroom = self.headroom if self.headroom is not None else 3.0 * self.column[1]
+        return (-margin, -margin), (self.tank[0] + margin, self.tank[1] + headroom)
 
 class HydrostaticTank2D(Case):
     """Still water of depth ``depth`` in an open tank (Adami, Hu & Adams 2012 §6)."""
@@ -129,20 +149,17 @@ class HydrostaticTank2D(Case):
     def reference_depth(self):
         return float(self.depth)
 
-    def build(self, wall_layers):
-        dx = self.dx
-        fluid = fill_rectangle(0.0, 0.0, self.tank[0], self.depth, dx)
-        walls, wall_tags = tank_walls(self.tank[0], self.tank[1], wall_layers)
-        H = self.depth
-        margin = _margin(wall_layers, dx)
-        return CaseGeometry(fluid, walls, wall_tags, (-margin, -margin), (self.tank[0] + margin, 2.0 * self.tank[1]),
-                            np.clip(H - fluid[1], 0.0, None), np.clip(H - walls[1], 0.0, None))
+    def bodies(self):
+        from sphkit.physics.bodies import FluidBlock, Tank
 
+        return [FluidBlock(name="water", lo=(0.0, 0.0), size=(self.tank[0], self.depth)),
+                Tank(name="tank", size=self.tank)]
 
-def _margin(wall_layers, dx: float) -> float:
-    """Domain margin [m] beyond the tank faces: the wall layers plus one dx."""
-    return max((layer.offset for layer in wall_layers), default=0.0) + dx
+    def hydrostatic_depth(self, pos):
+        return np.clip(self.depth - pos[1], 0.0, None)
 
+    def domain(self, margin):
+        return (-margin, -margin), (self.tank[0] + margin, 2.0 * self.tank[1])
 
 @hookimpl
 def sphkit_add_components(registry):
@@ -151,6 +168,7 @@ def sphkit_add_components(registry):
     registry.add(JetImpact2D)
     registry.add(HydrostaticTank3D)
     registry.add(DamBreak3D)
+    registry.add(Scene)
 
 
 class JetImpact2D(Case):
@@ -200,19 +218,17 @@ class JetImpact2D(Case):
         """Time [s] at which the slab's lower edge reaches the floor face, gap·dx / U."""
         return self.gap * self.dx / self.speed
 
-    def build(self, wall_layers):
+    def bodies(self):
+        from sphkit.physics.bodies import FluidBlock, Tank
+
         dx = self.dx
         # centred, on the lattice of the floor's dummy rows (x = (i + ½) dx)
         x0 = round(0.5 * (self.tank[0] - self.slab[0]) / dx) * dx
-        fluid = fill_rectangle(x0, self.gap * dx, self.slab[0], self.slab[1], dx)
-        walls, wall_tags = tank_walls(self.tank[0], self.tank[1], wall_layers)
-        vel = np.zeros_like(fluid)
-        vel[1] = -float(self.speed)
-        margin = _margin(wall_layers, dx)
-        return CaseGeometry(fluid, walls, wall_tags, (-margin, -margin),
-                            (self.tank[0] + margin, 2.0 * self.tank[1]),
-                            np.zeros(fluid.shape[1]), np.zeros(walls.shape[1]), fluid_velocity=vel)
+        return [FluidBlock(name="slab", lo=(x0, self.gap * dx), size=self.slab, velocity=(0.0, -float(self.speed))),
+                Tank(name="tank", size=self.tank)]
 
+    def domain(self, margin):
+        return (-margin, -margin), (self.tank[0] + margin, 2.0 * self.tank[1])
 
 _GRAVITY_3D = "gravitational acceleration g, pointing −z [m s-2]"
 
@@ -249,17 +265,19 @@ class HydrostaticTank3D(Case):
     def reference_depth(self):
         return float(self.depth)
 
-    def build(self, wall_layers):
-        dx = self.dx
-        Lx, Ly, Lz = self.tank
-        H = self.depth
-        fluid = fill_box((0.0, 0.0, 0.0), (Lx, Ly, H), dx)
-        walls, wall_tags = box_walls(self.tank, wall_layers)
-        margin = _margin(wall_layers, dx)
-        return CaseGeometry(fluid, walls, wall_tags, (-margin, -margin, -margin),
-                            (Lx + margin, Ly + margin, 2.0 * Lz),
-                            np.clip(H - fluid[2], 0.0, None), np.clip(H - walls[2], 0.0, None))
+    def bodies(self):
+        from sphkit.physics.bodies import FluidBlock, Tank
 
+        Lx, Ly, _ = self.tank
+        return [FluidBlock(name="water", lo=(0.0, 0.0, 0.0), size=(Lx, Ly, self.depth)),
+                Tank(name="tank", size=self.tank)]
+
+    def hydrostatic_depth(self, pos):
+        return np.clip(self.depth - pos[2], 0.0, None)
+
+    def domain(self, margin):
+        Lx, Ly, Lz = self.tank
+        return (-margin, -margin, -margin), (Lx + margin, Ly + margin, 2.0 * Lz)
 
 class DamBreak3D(Case):
     """Water column against the x = 0 wall of an open box (the 3-D :class:`DamBreak2D`).
@@ -312,20 +330,100 @@ class DamBreak3D(Case):
         """Lower y [m] of the column: centred across the channel, on the lattice."""
         return round(0.5 * (self.tank[1] - self.column[1]) / self.dx) * self.dx
 
-    def build(self, wall_layers):
-        dx = self.dx
+    def bodies(self):
+        from sphkit.physics.bodies import FluidBlock, Tank
+
+        return [FluidBlock(name="column", lo=(0.0, self.column_y0(), 0.0), size=self.column),
+                Tank(name="tank", size=self.tank)]
+
+    def hydrostatic_depth(self, pos):
         a, b, H = self.column
-        Lx, Ly, Lz = self.tank
+        Ly = self.tank[1]
         y0 = self.column_y0()
-        fluid = fill_box((0.0, y0, 0.0), (a, b, H), dx)
-        walls, wall_tags = box_walls(self.tank, wall_layers)
-        fluid_depth = np.clip(H - fluid[2], 0.0, None)
-        tol = 1e-9 * dx
+        tol = 1e-9 * self.dx
         y_lo = -math.inf if y0 <= tol else y0
         y_hi = math.inf if y0 + b >= Ly - tol else y0 + b
-        beside = (walls[0] < a) & (walls[1] >= y_lo) & (walls[1] <= y_hi)
-        wall_depth = np.where(beside, np.clip(H - walls[2], 0.0, None), 0.0)
-        margin = _margin(wall_layers, dx)
-        headroom = self.headroom if self.headroom is not None else 3.0 * H
-        return CaseGeometry(fluid, walls, wall_tags, (-margin, -margin, -margin),
-                            (Lx + margin, Ly + margin, Lz + headroom), fluid_depth, wall_depth)
+        beside = (pos[0] < a) & (pos[1] >= y_lo) & (pos[1] <= y_hi)
+        return np.where(beside, np.clip(H - pos[2], 0.0, None), 0.0)
+
+    def domain(self, margin):
+        Lx, Ly, Lz = self.tank
+        headroom = self.headroom if self.headroom is not None else 3.0 * self.column[2]
+        return (-margin, -margin, -margin), (Lx + margin, Ly + margin, Lz + headroom)
+
+
+
+class Scene(Case):
+    """A scene given as a list of bodies in the config (:mod:`sphkit.physics.bodies`): fluid
+    regions (``fluid_block``) and wall bodies (``tank``, ``solid_block``, plugins' kinds),
+    each wall body with its own boundary model (``boundary:``) or the config's ``boundary``
+    slot. The dimension is that of the bodies' coordinates; gravity points along −y (2-D) or
+    −z (3-D). ``surface`` gives a hydrostatic start p = ρ0 g (surface − height) of every
+    particle below it; ``domain`` defaults to the bodies' bounding box, widened by the wall
+    layers and one dx, with ``headroom`` above it.
+    """
+
+    kind: Literal["scene"] = "scene"
+    bodies_: list[dict] = Field(alias="bodies", description="the bodies: a list of {kind: ..., options}; "
+                                "kinds: the registry's slot 'body' (sphkit plugins)")
+    speed: float = Field(gt=0, le=1e4, description="largest speed expected in the flow [m s-1] (sets c0 "
+                         "when eos.c0 is 'auto')")
+    depth: float = Field(gt=0, description="reference depth H [m] (scales pressure and time)")
+    surface: float | None = Field(None, description="height of the free surface for a hydrostatic start "
+                                  "[m]; null = start at p = 0")
+    domain_lo: tuple[float, ...] | None = Field(None, description="lower corner of the domain [m]; null = auto")
+    domain_hi: tuple[float, ...] | None = Field(None, description="upper corner of the domain [m]; null = auto")
+    headroom: float = Field(0.0, ge=0, description="height of open air above the bodies that belongs to "
+                            "the auto domain [m]")
+
+    model_config = {**Case.model_config, "populate_by_name": True}
+
+    @model_validator(mode="after")
+    def _bodies_valid(self):
+        from sphkit.scene import validate_bodies
+
+        models = validate_bodies(self.bodies_)
+        dims = {m.dim for m in models}
+        if len(dims) != 1:
+            raise ValueError(f"bodies have coordinates of different dimensions {sorted(dims)}")
+        if not any(m.role == "fluid" for m in models):
+            raise ValueError("bodies: no fluid body (add e.g. {kind: fluid_block, lo: [...], size: [...]})")
+        (d,) = dims
+        for key in ("domain_lo", "domain_hi"):
+            v = getattr(self, key)
+            if v is not None and len(v) != d:
+                raise ValueError(f"{key} has {len(v)} components, the bodies are {d}-D")
+        return self
+
+    @property
+    def dim(self) -> int:
+        from sphkit.scene import validate_bodies
+
+        return validate_bodies(self.bodies_)[0].dim
+
+    def gravity_vector(self):
+        return (0.0,) * (self.dim - 1) + (-float(self.gravity),)
+
+    def bodies(self):
+        from sphkit.scene import validate_bodies
+
+        return validate_bodies(self.bodies_)
+
+    def expected_speed(self):
+        return float(self.speed)
+
+    def reference_depth(self):
+        return float(self.depth)
+
+    def hydrostatic_depth(self, pos):
+        if self.surface is None:
+            return np.zeros(pos.shape[1])
+        return np.clip(self.surface - pos[-1], 0.0, None)
+
+    def domain(self, margin):
+        from sphkit.scene import bounding_box
+
+        lo, hi = bounding_box(self.bodies(), self.dx)
+        lo = tuple(x - margin for x in lo)
+        hi = tuple(x + margin for x in hi[:-1]) + (hi[-1] + margin + self.headroom,)
+        return (self.domain_lo or lo), (self.domain_hi or hi)

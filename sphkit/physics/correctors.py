@@ -70,9 +70,9 @@ def kgc_matrix(positions, volumes, i: int, kernel, h: float) -> np.ndarray:
     return np.linalg.inv(gradient_moment(positions, volumes, i, kernel, h))
 
 
-def _fallback_count(sim) -> float:
+def _fallback_count(sim) -> int:
     pa = sim.particles
-    return float(np.count_nonzero(pa.kgc_fallback[pa.tag == FLUID]))
+    return int(np.count_nonzero(pa.kgc_fallback[pa.tag == FLUID]))
 
 
 class KGC(Corrector):
@@ -156,6 +156,8 @@ class KGC(Corrector):
         from sphkit.physics.wcsph import PassSpec, Term, grid_args
 
         dim = scales.dim
+        # every tag that no boundary model puts in the SPH sums (REPULSIVE and its copies)
+        excluded = scales.tags.names_not_in_sums() if scales.tags is not None else self.excluded_tags
         pass_args = ("pos", "rho", "mass", "tag", *grid_args(dim), "kp", "kgc_p", "kgc_vol", "kgc_L",
                      "kgc_fallback")
         lg = "sum(kgc_l[k, m] * gradW[m] for m in dims)"  # (L_i ∇W)_k
@@ -179,7 +181,7 @@ class KGC(Corrector):
             passes=(PassSpec(
                 name="kgc",
                 func="kgc_pass",
-                source=_kgc_pass_source(pass_args, self.excluded_tags, dim),
+                source=_kgc_pass_source(pass_args, excluded, dim),
                 args=pass_args,
                 phase="corrections",
                 description=("fluid: KGC matrix L_i = (Σ_j V_j ∇W_ij ⊗ x_ji)⁻¹ (Bonet & Lok 1999); "

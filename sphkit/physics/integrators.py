@@ -1,7 +1,7 @@
 """Time integrators (slot ``integrator``) and the adaptive time-step rule.
 
 The plan's ``tag_mode`` says which tags move (fluid) and which only integrate their density
-(continuity-evolved walls, clamped at ``rho_floor`` from below). Every update loop is a
+(continuity-evolved walls, clamped at their model's floor ``tag_floor[tag]`` from below). Every update loop is a
 gather-free ``prange`` over particles, generated for the scene's dimension.
 """
 
@@ -18,11 +18,11 @@ from sphkit.plugins import hookimpl
 #: Update loops, in the vector notation of :func:`sphkit.codegen.expand_vectors`, generated
 #: into the scene's pass module (phase ``integrate``) so that they are unrolled for its d.
 #: ``tag_mode[tag]`` says what an update does to a particle: MODE_MOVES (2) moves it and
-#: integrates v and ρ, MODE_CONTINUITY (1) integrates ρ only, with the floor ``rho_floor``,
+#: integrates v and ρ, MODE_CONTINUITY (1) integrates ρ only, with the floor ``tag_floor[tag]``,
 #: MODE_FIXED (0) leaves it alone.
 _PREDICT = """
 @njit(parallel=True, cache=True, error_model='numpy')
-def predict(pos, vel, rho, pos0, vel0, rho0, acc, drho, tag, tag_mode, dt_half, rho_floor):
+def predict(pos, vel, rho, pos0, vel0, rho0, acc, drho, tag, tag_mode, dt_half, tag_floor):
     # Save the state at the start of the step (x0, v0, ρ0), then x = x0 + ½Δt v0,
     # v = v0 + ½Δt a, ρ = ρ0 + ½Δt Dρ. Returns the largest displacement ½Δt |v0| [m].
     n = rho.shape[0]
@@ -41,13 +41,13 @@ def predict(pos, vel, rho, pos0, vel0, rho0, acc, drho, tag, tag_mode, dt_half, 
             rho[i] = r0 + dt_half * drho[i]
             v2max = max(v2max, dot(u0, u0))
         elif mode == 1:
-            rho[i] = max(r0 + dt_half * drho[i], rho_floor)
+            rho[i] = max(r0 + dt_half * drho[i], tag_floor[tag[i]])
     return dt_half * sqrt(v2max)
 """
 
 _MIDPOINT = """
 @njit(parallel=True, cache=True, error_model='numpy')
-def midpoint_correct(pos, vel, rho, pos0, vel0, rho0, acc, drho, tag, tag_mode, dt, rho_floor):
+def midpoint_correct(pos, vel, rho, pos0, vel0, rho0, acc, drho, tag, tag_mode, dt, tag_floor):
     # v = v0 + Δt a(n+½), x = x0 + Δt v(n+½), ρ = ρ0 + Δt Dρ(n+½)
     n = rho.shape[0]
     for i in prange(n):
@@ -57,12 +57,12 @@ def midpoint_correct(pos, vel, rho, pos0, vel0, rho0, acc, drho, tag, tag_mode, 
             vel[k, i] = vel0[k, i] + dt * acc[k, i]
             rho[i] = rho0[i] + dt * drho[i]
         elif mode == 1:
-            rho[i] = max(rho0[i] + dt * drho[i], rho_floor)
+            rho[i] = max(rho0[i] + dt * drho[i], tag_floor[tag[i]])
 """
 
 _SYMPLECTIC = """
 @njit(parallel=True, cache=True, error_model='numpy')
-def symplectic_correct(pos, vel, rho, pos0, vel0, rho0, acc, drho, tag, tag_mode, dt, rho_floor):
+def symplectic_correct(pos, vel, rho, pos0, vel0, rho0, acc, drho, tag, tag_mode, dt, tag_floor):
     # v = v0 + Δt a(n+½); x = x(n+½) + ½Δt v(n+1); ρ = ρ0 (2 − ε)/(2 + ε), ε = −Dρ/ρ Δt
     n = rho.shape[0]
     for i in prange(n):
@@ -76,7 +76,7 @@ def symplectic_correct(pos, vel, rho, pos0, vel0, rho0, acc, drho, tag, tag_mode
                 vel[k, i] = vn[k]
                 rho[i] = rn
             else:
-                rho[i] = max(rn, rho_floor)
+                rho[i] = max(rn, tag_floor[tag[i]])
 """
 
 _UPDATE_ARGS = ("pos", "vel", "rho", "pos0", "vel0", "rho00", "acc", "drho", "tag", "tag_mode")
@@ -86,7 +86,7 @@ def _update(sim, func, dt):
     """Call the generated update ``func`` on the simulation's arrays with step ``dt`` [s]."""
     s = sim.particles
     return getattr(sim.passes, func)(s.pos, s.vel, s.rho, s.pos0, s.vel0, s.rho00, s.acc, s.drho, s.tag,
-                                     sim.tag_mode, dt, sim.rho_floor)
+                                     sim.tag_mode, dt, sim.tag_floor)
 
 
 class Integrator(Component):

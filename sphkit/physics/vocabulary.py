@@ -159,7 +159,7 @@ def import_aliases(lines) -> set[str]:
     return out
 
 
-def check_terms(terms, *, sound_speed: bool) -> None:
+def check_terms(terms, *, sound_speed: bool, tags=None) -> None:
     """Check every term's snippets against the vocabulary (see the module docstring).
 
     Raises :class:`TermError` naming the component, the insertion point and the symbol for:
@@ -173,6 +173,7 @@ def check_terms(terms, *, sound_speed: bool) -> None:
     owner_of_array: dict[str, str] = {}
     owner_of_temp: dict[str, str] = {}
     functions = set(FUNCTIONS) - ({"eos_sound_speed"} if not sound_speed else set())
+    tag_names = set(tags) if tags else set(TAGS)
     for t in terms:
         who = term_label(t)
         for name in t.params:
@@ -226,7 +227,7 @@ def check_terms(terms, *, sound_speed: bool) -> None:
                         where = f"writable at {list(sym.write)}" if sym.write else "read-only"
                         raise TermError(f"{who} assigns {name!r} at {point!r}; {name!r} ({sym.meaning}) is {where}")
                     continue
-                if name in ARRAYS or name in PARAMS or name in FUNCTIONS or name in TAGS or name in _BUILTINS:
+                if name in ARRAYS or name in PARAMS or name in FUNCTIONS or name in tag_names or name in _BUILTINS:
                     raise TermError(f"{who} assigns {name!r} at {point!r}, which is not a local of the pass")
                 if name in TEMPLATE_LOCALS:
                     raise TermError(f"{who} assigns {name!r} at {point!r}, a local of the pass template; "
@@ -240,7 +241,7 @@ def check_terms(terms, *, sound_speed: bool) -> None:
                 temps_here.add(name)
             _check_accumulation(who, point, t.code[point])
             written_symbols = (stores | sub_stores) & set(SYMBOL)  # readable once assigned
-            known = (own | temps | temps_here | bound | functions | set(TAGS) | _BUILTINS | written_symbols
+            known = (own | temps | temps_here | bound | functions | tag_names | _BUILTINS | written_symbols
                      | set(ARRAYS) | set(PARAMS)
                      | {s.name for s in SYMBOLS if point in s.read})
             for name in sorted(loads - known):

@@ -291,7 +291,7 @@ def check_phase_order(passes: list[PassSpec]) -> list[PassSpec]:
     return order
 
 
-def generate(components: dict, dim: int, terms: list[Term]) -> PassSource:
+def generate(components: dict, dim: int, terms: list[Term], tags=None) -> PassSource:
     """Source of ``pressure_pass``, ``rates_pass`` and the terms' passes for these components.
 
     The terms' snippets are first checked against the vocabulary
@@ -331,7 +331,7 @@ def generate(components: dict, dim: int, terms: list[Term]) -> PassSource:
             raise ValueError(f"term(s) {users} need the local sound speed c(ρ), which eos kind "
                              f"{eos.kind!r} does not define (EquationOfState.sound_speed_name); "
                              "choose an equation of state that does (tait, linear)")
-    check_terms(terms, sound_speed=bool(eos.sound_speed_name))
+    check_terms(terms, sound_speed=bool(eos.sound_speed_name), tags=tuple(tags.values) if tags else None)
     if fq is not None:
         imports.append(import_line(kmod, fq.__name__, "kernel_fq"))
         fq_source = ""
@@ -408,7 +408,7 @@ import numpy as np
 from numba import njit, prange
 
 from sphkit.particles import FLUID, DUMMY, REPULSIVE, INLET, INACTIVE, LOST
-{chr(10).join(imports)}
+{tags.constants_source() if tags else ""}{chr(10).join(imports)}
 {fq_source}
 
 @njit({JIT_FLAGS})

@@ -1,0 +1,174 @@
+"""Bodies of a scene (registry slot ``body``): fluid regions and wall bodies.
+
+A scene is a list of bodies. A *fluid* body gives lattice sites to fill with fluid; a *wall*
+body gives the wall particles of whatever boundary model it uses, from the model's
+:class:`~sphkit.geometry.lattice.WallLayer` list (offset behind the face, spacing along it,
+tag), and may name its own model in ``boundary`` (otherwise the config's ``boundary`` slot
+applies to it). Fluid sites inside a wall body's solid are left out. Named cases are
+generators of bodies (:meth:`sphkit.physics.cases.Case.bodies`); the ``scene`` case lists
+them in the config. Lengths in metres; lattice sites at (i + ½)dx.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, ClassVar, Literal
+
+import numpy as np
+from pydantic import Field, field_validator
+
+from sphkit.config.base import Component
+from sphkit.geometry.lattice import box_walls, fill_box, fill_rectangle, tank_walls
+from sphkit.plugins import hookimpl
+
+Positive = Annotated[float, Field(gt=0)]
+
+
+class Body(Component):
+    """Base of every body. ``role`` is "fluid" or "wall" (particle sources: "source")."""
+
+    slot: ClassVar[str] = "body"
+    role: ClassVar[str] = ""
+
+    name: str = Field("", description="the body's name, used in the plan and the output ('' = the kind)")
+
+    def label(self) -> str:
+        return self.name or self.kind
+
+    @property
+    def dim(self) -> int:
+        raise NotImplementedError
+
+
+class FluidBody(Body):
+    """A region filled with fluid on the lattice."""
+
+    role: ClassVar[str] = "fluid"
+
+    velocity: tuple[float, ...] | None = Field(None, description="initial velocity [m s-1]; null = at rest")
+
+    def sites(self, dx: float) -> np.ndarray:
+        """Lattice sites (d, n) [m] of the fluid."""
+        raise NotImplementedError
+
+
+class WallBody(Body):
+    """A solid whose surface is turned into wall particles by a boundary model."""
+
+    role: ClassVar[str] = "wall"
+
+    boundary: dict[str, Any] | None = Field(
+        None, description="this body's boundary model ({kind: ..., options}); null = the config's "
+        "boundary slot")
+
+    def particles(self, layers: list) -> tuple[np.ndarray, np.ndarray]:
+        """Wall particles (d, n) [m] and their tags (n,) int8 (each layer's ``tag``) for
+        these ``layers``."""
+        raise NotImplementedError
+
+    def inside(self, points: np.ndarray) -> np.ndarray:
+        """Mask of ``points`` (d, n) inside the solid, where no fluid is placed."""
+        return np.zeros(points.shape[1], dtype=bool)
+
+
+def _check_dim(values, name):
+    if len(values) not in (2, 3):
+        raise ValueError(f"{name} must have 2 or 3 components (the dimension), got {len(values)}")
+    return values
+
+
+class FluidBlock(FluidBody):
+    """Fluid filling the box [lo, lo + size] (2-D rectangle or 3-D box) on the lattice."""
+
+    kind: Literal["fluid_block"] = "fluid_block"
+    lo: tuple[float, ...] = Field(description="lower corner [m] (2 or 3 components)")
+    size: tuple[Positive, ...] = Field(description="extent [m] along each axis")
+
+    @field_validator("lo", "size")
+    @classmethod
+    def _dims(cls, v, info):
+        return _check_dim(v, info.field_name)
+
+    @property
+    def dim(self):
+        return len(self.size)
+
+    def sites(self, dx):
+        if len(self.lo) != len(self.size):
+            raise ValueError(f"body {self.label()!r}: lo has {len(self.lo)} components, size {len(self.size)}")
+        if self.dim == 2:
+            return fill_rectangle(self.lo[0], self.lo[1], self.size[0], self.size[1], dx)
+        return fill_box(self.lo, self.size, dx)
+
+
+class Tank(WallBody):
+    """An open-top tank whose inner faces are x = 0, x = size[0], the floor (y = 0 in 2-D,
+    z = 0 in 3-D) and, in 3-D, y = 0 and y = size[1]; walls up to the height size[-1]."""
+
+    kind: Literal["tank"] = "tank"
+    size: tuple[Positive, ...] = Field(description="inner [width, height] (2-D) or [length, breadth, height] (3-D) [m]")
+
+    @field_validator("size")
+    @classmethod
+    def _dims(cls, v, info):
+        return _check_dim(v, info.field_name)
+
+    @property
+    def dim(self):
+        return len(self.size)
+
+    def particles(self, layers):
+        if self.dim == 2:
+            return tank_walls(self.size[0], self.size[1], layers)
+        return box_walls(self.size, layers)
+
+
+class SolidBlock(WallBody):
+    """A solid rectangle [lo, lo + size] (2-D) inside the fluid, e.g. an obstacle or an
+    insert of a mould; its wall layers lie inside it, at each layer's offset behind the faces
+    (an offset beyond half the block's width is left out). No fluid is placed inside."""
+
+    kind: Literal["solid_block"] = "solid_block"
+    lo: tuple[float, float] = Field(description="lower corner [m]")
+    size: tuple[Positive, Positive] = Field(description="extent [m]")
+
+    @property
+    def dim(self):
+        return 2
+
+    def particles(self, layers):
+        xs, ys, which = [], [], []
+        for layer in layers:
+            d, s = layer.offset, layer.spacing
+            w, h = self.size[0] - 2 * d, self.size[1] - 2 * d
+            if w < -1e-9 * s or h < -1e-9 * s:
+                continue
+            x0, y0 = self.lo[0] + d, self.lo[1] + d
+            nx, ny = max(int(round(w / s)), 0), max(int(round(h / s)), 0)
+            if nx == 0 or ny == 0:  # a line (or point) of particles
+                px = x0 + np.arange(nx + 1) * s
+                py = y0 + np.arange(ny + 1) * s
+                X, Y = np.meshgrid(px, py, indexing="xy")
+                px, py = X.ravel(), Y.ravel()
+            else:
+                bx = x0 + np.arange(nx + 1) * s
+                sy = y0 + np.arange(1, ny) * s
+                px = np.concatenate([bx, bx, np.full(sy.size, x0), np.full(sy.size, x0 + nx * s)])
+                py = np.concatenate([np.full(bx.size, y0), np.full(bx.size, y0 + ny * s), sy, sy])
+            xs.append(px)
+            ys.append(py)
+            which.append(np.full(px.size, layer.tag, dtype=np.int8))
+        if not xs:
+            return np.zeros((2, 0)), np.zeros(0, dtype=np.int8)
+        return np.vstack([np.concatenate(xs), np.concatenate(ys)]), np.concatenate(which)
+
+    def inside(self, points):
+        x, y = points[0], points[1]
+        return ((x > self.lo[0]) & (x < self.lo[0] + self.size[0])
+                & (y > self.lo[1]) & (y < self.lo[1] + self.size[1]))
+
+
+@hookimpl
+def sphkit_add_components(registry):
+    registry.add(FluidBlock)
+    registry.add(Tank)
+    registry.add(SolidBlock)

@@ -54,9 +54,11 @@ def stage_breakdown(sim, repeats: int = 20) -> dict:
 def _output_frame_time(sim, repeats: int) -> float:
     """Median seconds to write one output frame (pressure, statistics, reordering to id
     order, netCDF append and sync) to the run's output path, which is overwritten."""
-    sim._open_writer()
+    from sphkit.io.frames import RunOutput
+
+    sim.output = RunOutput(sim)
     try:
         return _median_time(lambda: sim.write_frame(0.0), repeats)
     finally:
-        sim.writer.close()
-        sim.writer = None
+        sim.output.close()
+        sim.output = None

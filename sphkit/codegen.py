@@ -42,10 +42,11 @@ def _module_source(name: str) -> str:
     return inspect.getsource(importlib.import_module(name))
 
 
-def source_key(source: str, dependencies: tuple[str, ...], flags: str = "") -> str:
-    """Hash of a generated module's source, its dependencies' sources, versions and flags."""
+def source_key(source: str, dependencies: tuple[str, ...]) -> str:
+    """Hash of a generated module's source (which holds its jit flags), its dependencies'
+    sources and the sphkit and numba versions."""
     h = hashlib.sha256()
-    for part in (source, sphkit.__version__, numba.__version__, flags, *sorted(set(dependencies))):
+    for part in (source, sphkit.__version__, numba.__version__, *sorted(set(dependencies))):
         h.update(part.encode())
         h.update(b"\0")
     for dep in sorted(set(dependencies)):
@@ -53,9 +54,9 @@ def source_key(source: str, dependencies: tuple[str, ...], flags: str = "") -> s
     return h.hexdigest()[:20]
 
 
-def load_generated(source: str, dependencies: tuple[str, ...], prefix: str = "pass", flags: str = ""):
+def load_generated(source: str, dependencies: tuple[str, ...], prefix: str = "pass"):
     """Write ``source`` to ``cache_dir()/sphkit_<prefix>_<hash>.py`` (once) and import it."""
-    key = source_key(source, dependencies, flags)
+    key = source_key(source, dependencies)
     modname = f"sphkit_gen_{prefix}_{key}"
     if modname in sys.modules:
         return sys.modules[modname]

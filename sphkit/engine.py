@@ -13,12 +13,13 @@ from dataclasses import dataclass
 
 import numba
 import numpy as np
-import yaml
 from numba import njit, prange
 
+from sphkit.io.frames import RunOutput
 from sphkit.neighbors import CellGrid, CellList
 from sphkit.particles import FLUID, LOST
 from sphkit.physics.wcsph import PHASES
+from sphkit.progress import Progress
 from sphkit.scheduler import build_plan, initial_particles, tag_arrays
 
 
@@ -118,15 +119,7 @@ class Simulation:
         self.params = {"kp": kernel.params(s.h, s.dim), "ep": comps["eos"].params(s.c0),
                        "g": tuple(float(x) for x in s.gravity), "ncx": self.grid.ncx, "ncy": self.grid.ncy,
                        "tag_mode": self.tag_mode, **self.plan.params}
-        ps = self.plan.pass_source
-        self._rates = (self.passes.rates_pass, ps.rates_args)
-        # extra_passes are in phase order (wcsph.check_phase_order)
-        before = PHASES.index("rates")
-        self._pre = [(getattr(self.passes, x.func), x.args) for x in ps.extra_passes
-                     if PHASES.index(x.phase) < before]
-        self._post = [(getattr(self.passes, x.func), x.args) for x in ps.extra_passes if x.phase == "post_rates"]
-        self._periodic = [(getattr(self.passes, x.func), x.args, x.every) for x in ps.extra_passes
-                          if x.phase == "filters"]
+        self._bind_passes()
         self._term_diagnostics = {k: v for t in self.plan.terms for k, v in t.diagnostics.items()}
         self._term_fields = {k: v for t in self.plan.terms for k, v in t.fields.items()}
         for name in ("pos0", "vel0"):
@@ -136,13 +129,25 @@ class Simulation:
         self.step_count = 0
         self.evaluations = 0
         self.lost_total = 0
-        self.writer = None
+        self.output = None  # the run's RunOutput, while run() writes
         # warm-up: the first call of each jitted function loads it from numba's cache or compiles it
         self.evaluate()
         self.evaluations = 0
         self.startup_seconds = _time.perf_counter() - t0
 
     # ----------------------------------------------------------------- physics calls
+    def _bind_passes(self) -> None:
+        """The compiled passes of an evaluation, in phase order (wcsph.check_phase_order),
+        with the names of their arguments."""
+        ps = self.plan.pass_source
+        self._rates = (self.passes.rates_pass, ps.rates_args)
+        before = PHASES.index("rates")
+        self._pre = [(getattr(self.passes, x.func), x.args) for x in ps.extra_passes
+                     if PHASES.index(x.phase) < before]
+        self._post = [(getattr(self.passes, x.func), x.args) for x in ps.extra_passes if x.phase == "post_rates"]
+        self._periodic = [(getattr(self.passes, x.func), x.args, x.every) for x in ps.extra_passes
+                          if x.phase == "filters"]
+
     def _call(self, func, names) -> None:
         pa, params = self.particles, self.params
         args = []
@@ -178,7 +183,6 @@ class Simulation:
             self._moved_since_build += moved
         else:
             self.neighbours()
-        pa = self.particles
         self.update_pressure()
         for func, names in self._pre:
             self._call(func, names)
@@ -201,67 +205,11 @@ class Simulation:
         return Stats(*fluid_stats(pa.vel, pa.acc, pa.rho, pa.mass, pa.tag))
 
     # ----------------------------------------------------------------- output
-    def _open_writer(self):
-        from sphkit.io.netcdf import RunWriter
-
-        pa = self.particles
-        cfg = self.config
-        attrs = {
-            "config_yaml": yaml.safe_dump(cfg.model_dump(mode="json"), sort_keys=False),
-            "run_name": cfg.name or "",
-        }
-        for slot, comp in self.plan.components.items():
-            attrs[f"component_{slot}"] = comp.kind
-        for key, value in self.scales.__dict__.items():
-            if key != "tags":
-                attrs[f"scale_{key}"] = list(value) if isinstance(value, tuple) else value
-        table = self.scales.tags
-        tags = sorted(table.values.items(), key=lambda kv: kv[1])
-        flags = {"flag_values": np.array([v for _, v in tags], dtype=np.int8),
-                 "flag_meanings": " ".join(k.lower() for k, _ in tags)}
-        geo = self.plan.geometry
-        static = {"mass": pa.in_id_order("mass"), "tag": pa.in_id_order("tag")}
-        static_attrs = {"tag": flags}
-        if geo.body is not None:
-            static["body"] = geo.body  # particle ids are the initial order, fluid then walls
-            static_attrs["body"] = {"flag_values": np.arange(len(geo.body_names), dtype=np.int16),
-                                    "flag_meanings": " ".join(geo.body_names)}
-        self.writer = RunWriter(
-            self.output_path, self.n_total, self.scales.dim,
-            static=static,
-            attrs=attrs,
-            fields=("position", "velocity", "density", "pressure", "lost", "state", *self._term_fields),
-            diagnostics=("kinetic_energy", "total_mass", "max_speed", "n_lost", "dt",
-                         "density_min", "density_max", *self._term_diagnostics),
-            metadata={"density_min": ("kg m-3", "minimum fluid density"),
-                      "state": ("1", "current tag of each particle (values and meanings as for tag: "
-                                + ", ".join(f"{v} {k.lower()}" for k, v in tags) + ")"),
-                      "body": ("1", "index of the particle's body (meanings: its flag_meanings)"),
-                      "density_max": ("kg m-3", "maximum fluid density"),
-                      **{k: v[:2] for k, v in self._term_diagnostics.items()},
-                      **{k: v[1:] for k, v in self._term_fields.items()}},
-            static_attrs=static_attrs,
-            # the engine's own integer variables; a term's field or diagnostic is stored with
-            # the dtype of its array or of the value its function returns (int → int64)
-            dtypes={"lost": np.int8, "state": np.int8, "n_lost": np.int64},
-        )
-
     def write_frame(self, dt: float) -> None:
-        pa = self.particles
+        """Write the current state as a frame (``dt`` [s]: the last step) and fire the hook."""
         self.update_pressure()  # p of the current ρ
-        st = self.stats()
-        state = pa.in_id_order("tag")
-        lost = (state == LOST).astype(np.int8)
-        self.writer.write_frame(
-            self.t,
-            {"position": pa.in_id_order("pos"), "velocity": pa.in_id_order("vel"),
-             "density": pa.in_id_order("rho"), "pressure": pa.in_id_order("p"), "lost": lost, "state": state,
-             **{k: pa.in_id_order(v[0]) for k, v in self._term_fields.items()}},
-            {"kinetic_energy": st.kinetic_energy, "total_mass": st.fluid_mass, "max_speed": st.vmax,
-             "n_lost": st.n_lost, "dt": dt, "density_min": st.rho_min, "density_max": st.rho_max,
-             **{k: v[2](self) for k, v in self._term_diagnostics.items()}},
-        )
-        self.pm.hook.sphkit_frame_written(run=self, frame_index=self.writer.n_frames - 1, time=self.t)
+        self.output.write_frame(self, self.stats(), dt)
+        self.pm.hook.sphkit_frame_written(run=self, frame_index=self.output.writer.n_frames - 1, time=self.t)
 
     # ----------------------------------------------------------------- guards
     def check(self, st: Stats) -> str | None:
@@ -287,7 +235,7 @@ class Simulation:
         every = self.config.output.every
         log = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
         s = self.scales
-        self._open_writer()
+        self.output = RunOutput(self)
         self.pm.hook.sphkit_run_start(run=self)
         self.write_frame(0.0)
         next_out = every
@@ -296,7 +244,7 @@ class Simulation:
         st = self.stats()
         dt = s.dt0
         show_bar = progress if progress is not None else (self.config.run.progress and sys.stderr.isatty())
-        bar = _Progress(t_end, show_bar, log)
+        bar = Progress(t_end, show_bar, log)
         try:
             with bar:
                 while self.t < t_end * (1 - 1e-12):
@@ -320,8 +268,8 @@ class Simulation:
                 self.write_frame(dt)
         finally:
             wall = _time.perf_counter() - wall0
-            n_frames = self.writer.n_frames
-            self.writer.close()
+            n_frames = self.output.writer.n_frames
+            self.output.close()
         summary = {
             "steps": self.step_count,
             "t_end": self.t,
@@ -341,44 +289,3 @@ class Simulation:
             raise RunAborted(f"run stopped at t = {self.t:.6g} s, step {self.step_count}: {reason}. "
                              f"{n_frames} frames kept in {self.output_path} (the last is the state at the stop).")
         return summary
-
-
-class _Progress:
-    """A rich progress bar on a terminal, else a log line every few seconds."""
-
-    def __init__(self, t_end, rich_bar: bool, log, every_seconds: float = 5.0):
-        self.t_end, self.rich_bar, self.log, self.every = t_end, rich_bar, log, every_seconds
-        self._last = _time.perf_counter()
-        self._start = self._last
-        self._steps0 = 0
-
-    def __enter__(self):
-        if self.rich_bar:
-            from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
-
-            self._p = Progress(TextColumn("t = {task.completed:.4g} / {task.total:.4g} s"), BarColumn(),
-                               TextColumn("{task.fields[rate]}"), TimeRemainingColumn(), transient=False)
-            self._p.__enter__()
-            self._task = self._p.add_task("run", total=self.t_end, rate="")
-        return self
-
-    def update(self, t, steps, st):
-        self._t = t
-        now = _time.perf_counter()
-        if self.rich_bar:
-            if now - self._last > 0.2:
-                rate = steps / max(now - self._start, 1e-9)
-                self._p.update(self._task, completed=t, rate=f"{rate:.0f} steps/s  vmax {st.vmax:.3g} m/s")
-                self._last = now
-        elif now - self._last > self.every:
-            rate = steps / (now - self._start)
-            eta = (self.t_end - t) / max(t, 1e-30) * (now - self._start)
-            self.log(f"t = {t:.5g} / {self.t_end:g} s, step {steps}, {rate:.0f} steps/s, "
-                     f"vmax {st.vmax:.3g} m/s, ETA {eta:.0f} s")
-            self._last = now
-
-    def __exit__(self, *exc):
-        if self.rich_bar:
-            self._p.update(self._task, completed=getattr(self, "_t", 0.0))
-            self._p.__exit__(*exc)
-        return False

@@ -8,7 +8,7 @@ c0, the lattice, the cell grid and the time step. Nothing downstream recomputes 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 

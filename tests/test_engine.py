@@ -133,4 +133,4 @@ def test_stage_breakdown_counts_the_builds_a_step_does(tmp_path):
         assert out[stage] > 0.0, stage
     assert out["step_total"] >= out["rates_pass"]
     assert out["particles"] == sim.n_total
-    assert sim.writer is None  # the timing writer is closed again
+    assert sim.output is None  # the timing writer is closed again

@@ -249,7 +249,7 @@ def check_terms(terms, *, sound_speed: bool, tags=None) -> None:
                     continue
                 sym = SYMBOL.get(name)
                 hint = (f" ({name!r} is readable at {list(sym.read)})" if sym else
-                        f" (an array or parameter must be declared in Term.arrays/params and listed in Term.args)")
+                        " (an array or parameter must be declared in Term.arrays/params and listed in Term.args)")
                 raise TermError(f"{who} reads unknown symbol {name!r} at {point!r}{hint}")
             temps |= temps_here
             for name in temps_here:

@@ -291,10 +291,108 @@ def check_phase_order(passes: list[PassSpec]) -> list[PassSpec]:
     return order
 
 
+def _kernel_and_eos(components: dict, dim: int, terms: list[Term]) -> tuple[list[str], str]:
+    """Import lines of the kernel's and the EOS's jitted functions, and the source of a
+    generated ``kernel_fq`` where the kernel has no division-free gradient factor."""
+    kernel, eos = components["kernel"], components["eos"]
+    w_name, dwdq_name = kernel.shape_names(dim)
+    kmod, emod = type(kernel).__module__, type(eos).__module__
+    imports = [
+        import_line(kmod, w_name, "kernel_w"),
+        import_line(kmod, dwdq_name, "kernel_dwdq"),
+        import_line(emod, eos.pressure_name, "eos_pressure"),
+        import_line(emod, eos.density_name, "eos_density"),
+    ]
+    if eos.sound_speed_name:
+        imports.append(import_line(emod, eos.sound_speed_name, "eos_sound_speed"))
+    else:
+        users = [t.name for t in terms if any("eos_sound_speed" in c for c in t.code.values())
+                 or any("eos_sound_speed" in ps.source for ps in t.passes)]
+        if users:
+            raise ValueError(f"term(s) {users} need the local sound speed c(ρ), which eos kind "
+                             f"{eos.kind!r} does not define (EquationOfState.sound_speed_name); "
+                             "choose an equation of state that does (tait, linear)")
+    fq = kernel.gradient_factor(dim)
+    if fq is not None:
+        imports.append(import_line(kmod, fq.__name__, "kernel_fq"))
+        return imports, ""
+    return imports, f'''
+
+@njit(cache=True, error_model='numpy')
+def kernel_fq(q):
+    # F(q) = (dw/dq)/q of {type(kernel).__name__}, which supplies no division-free form; any
+    # finite value at q = 0 will do, since it multiplies x_ii = 0
+    return kernel_dwdq(q) / q if q > 0.0 else 0.0
+'''
+
+
+def _fluid_source(terms: list[Term], dim: int) -> str:
+    """The code of a fluid particle i in the rates pass (indentation 12). Where terms act
+    only on neighbours of some tags (``pair_near_tags``), their pair code runs in a second
+    copy of the loop, taken only by particles with such a candidate."""
+    near_tags = [w for t in terms for w in t.pair_near_tags]
+    near_tags = [w for i, w in enumerate(near_tags) if w not in near_tags[:i]]
+    if not near_tags:
+        return _fluid_loop(terms, 12, dim)
+    far_terms = [t if not t.pair_near_tags else
+                 Term(t.name, code={k: v for k, v in t.code.items() if k not in PAIR_POINTS})
+                 for t in terms]
+    near_test = " or ".join(f"tag[j] == {w}" for w in near_tags)
+    loops = (
+        _indent("n_near = 0\n" + candidates(f"n_near += 1 if ({near_test}) else 0", dim, distances=False)
+                + "if n_near > 0:", 12)
+        + _fluid_loop(terms, 16, dim, with_i_code=False)
+        + _indent("else:", 12)
+        + _fluid_loop(far_terms, 16, dim, with_i_code=False))
+    return _code_at(terms, "fluid_i", 12) + loops + _code_at(terms, "fluid_final", 12)
+
+
+def _wall_source(wall_tags: list[str], dim: int) -> str:
+    """The ``elif`` branch of the rates pass for continuity-evolved wall particles: Dρ/Dt from
+    fluid neighbours only; '' if no tag is continuity-evolved."""
+    if not wall_tags:
+        return ""
+    # branch-free as the fluid loop: the fluid test is a select, not a branch
+    wall_pair = candidates("""
+        mf = mass[j] if tag[j] == FLUID else 0.0
+        f = mf * dw_norm * inv_h * kernel_fq(sqrt(r2) * inv_h)
+        drho_i += f * sum((v_i[m] - vel[m, j]) * x_ij[m] for m in dims)
+        """, dim)
+    return f'''        elif tag_mode[tag_i] == {MODE_CONTINUITY}:
+            # continuity-evolved wall particle: continuity from fluid neighbours only; most
+            # wall particles have no fluid candidate, and a count of tags is cheaper than the sum
+            n_fluid = 0
+{_indent(candidates("n_fluid += 1 if tag[j] == FLUID else 0", dim, distances=False), 12)}            if n_fluid > 0:
+{_indent(wall_pair, 16)}'''
+
+
+def _pressure_body(terms: list[Term]) -> str:
+    """The body of the pressure pass's loop (indentation 8), with ``pressure_rho`` code."""
+    pressure_rho = _code_at(terms, "pressure_rho", 0)
+    if not pressure_rho:
+        return _indent("pi = eos_pressure(rho[i], ep)", 8)
+    return _indent("tag_i = tag[i]\nrho_i = rho[i]\nrhoe = rho_i\n" + pressure_rho + "pi = eos_pressure(rhoe, ep)", 8)
+
+
+def _stages(eos, terms: list[Term], order: list[PassSpec], wall_tags: list[str]) -> list[tuple[str, str, str]]:
+    """(phase, name, description) of the evaluation's passes, for the step plan."""
+    pressure_what = "; ".join(t.pressure_description for t in terms if t.pressure_description)
+    stages = [("eos", "pressure", f"p = {eos.kind}(ρ) for every particle" + (f"; {pressure_what}" if pressure_what else ""))]
+    stages += [(ps.phase, ps.name, ps.description) for ps in order if PHASES.index(ps.phase) < PHASES.index("rates")]
+    described = ["continuity Σ m_j v_ij·∇W", "pressure gradient"]
+    described += [t.description for t in terms if t.description]
+    described.append("gravity")
+    walls = f"; walls ({', '.join(w.lower() for w in wall_tags)}): continuity from fluid neighbours" if wall_tags else ""
+    stages.append(("rates", "rates", "fluid: " + " + ".join(described) + walls))
+    stages += [(ps.phase, ps.name, ps.description) for ps in order if ps.phase == "post_rates"]
+    return stages
+
+
 def generate(components: dict, dim: int, terms: list[Term], tags=None) -> PassSource:
     """Source of ``pressure_pass``, ``rates_pass`` and the terms' passes for these components.
 
-    The terms' snippets are first checked against the vocabulary
+    ``tags``: the scene's :class:`~sphkit.particles.TagTable` (tags beyond the built-in ones
+    become module constants). The terms' snippets are first checked against the vocabulary
     (:func:`sphkit.physics.vocabulary.check_terms`); then the whole module is written in the
     vector notation and expanded for ``dim`` (:func:`sphkit.codegen.expand_vectors`).
 
@@ -312,39 +410,10 @@ def generate(components: dict, dim: int, terms: list[Term], tags=None) -> PassSo
 
     if dim not in (2, 3):
         raise ValueError(f"the compiled passes support dim = 2 or 3, got dim = {dim}")
-    kernel, eos = components["kernel"], components["eos"]
-    w_name, dwdq_name = kernel.shape_names(dim)
-    kmod, emod = type(kernel).__module__, type(eos).__module__
-    fq = kernel.gradient_factor(dim)
-    imports = [
-        import_line(kmod, w_name, "kernel_w"),
-        import_line(kmod, dwdq_name, "kernel_dwdq"),
-        import_line(emod, eos.pressure_name, "eos_pressure"),
-        import_line(emod, eos.density_name, "eos_density"),
-    ]
-    if eos.sound_speed_name:
-        imports.append(import_line(emod, eos.sound_speed_name, "eos_sound_speed"))
-    else:
-        users = [t.name for t in terms if any("eos_sound_speed" in c for c in t.code.values())
-                 or any("eos_sound_speed" in ps.source for ps in t.passes)]
-        if users:
-            raise ValueError(f"term(s) {users} need the local sound speed c(ρ), which eos kind "
-                             f"{eos.kind!r} does not define (EquationOfState.sound_speed_name); "
-                             "choose an equation of state that does (tait, linear)")
+    eos = components["eos"]
+    imports, fq_source = _kernel_and_eos(components, dim, terms)
     check_terms(terms, sound_speed=bool(eos.sound_speed_name), tags=tuple(tags.values) if tags else None)
-    if fq is not None:
-        imports.append(import_line(kmod, fq.__name__, "kernel_fq"))
-        fq_source = ""
-    else:
-        fq_source = f'''
-
-@njit(cache=True, error_model='numpy')
-def kernel_fq(q):
-    # F(q) = (dw/dq)/q of {type(kernel).__name__}, which supplies no division-free form; any
-    # finite value at q = 0 will do, since it multiplies x_ii = 0
-    return kernel_dwdq(q) / q if q > 0.0 else 0.0
-'''
-    deps = {kmod, emod, "sphkit.particles", __name__}
+    deps = {type(components["kernel"]).__module__, type(eos).__module__, "sphkit.particles", __name__}
     for comp in components.values():
         deps.update(comp.jit_sources())
     args = list(base_args(dim))
@@ -362,47 +431,13 @@ def kernel_fq(q):
         raise ValueError(f"two passes are both named {dup}: " + ", ".join(
             f"{ps.name!r}" for ps in extra_passes if ps.func in dup))
     order = check_phase_order(extra_passes)
-    near_tags = [w for t in terms for w in t.pair_near_tags]
-    near_tags = [w for i, w in enumerate(near_tags) if w not in near_tags[:i]]
-    fluid_loop = _fluid_loop(terms, 12, dim)
-    if near_tags:
-        # the near-only pair code is needed only where such a neighbour is a candidate
-        far_terms = [t if not t.pair_near_tags else
-                     Term(t.name, code={k: v for k, v in t.code.items() if k not in PAIR_POINTS})
-                     for t in terms]
-        near_test = " or ".join(f"tag[j] == {w}" for w in near_tags)
-        fluid_loop = (
-            _indent("n_near = 0\n" + candidates(f"n_near += 1 if ({near_test}) else 0", dim, distances=False)
-                    + "if n_near > 0:", 12)
-            + _fluid_loop(terms, 16, dim, with_i_code=False)
-            + _indent("else:", 12)
-            + _fluid_loop(far_terms, 16, dim, with_i_code=False))
-        fluid_loop = _code_at(terms, "fluid_i", 12) + fluid_loop + _code_at(terms, "fluid_final", 12)
-    wall_loop = ""
-    # branch-free as the fluid loop: the fluid test is a select, not a branch
-    wall_pair = candidates("""
-        mf = mass[j] if tag[j] == FLUID else 0.0
-        f = mf * dw_norm * inv_h * kernel_fq(sqrt(r2) * inv_h)
-        drho_i += f * sum((v_i[m] - vel[m, j]) * x_ij[m] for m in dims)
-        """, dim)
-    if wall_tags:
-        wall_loop = f'''        elif tag_mode[tag_i] == {MODE_CONTINUITY}:
-            # continuity-evolved wall particle: continuity from fluid neighbours only; most
-            # wall particles have no fluid candidate, and a count of tags is cheaper than the sum
-            n_fluid = 0
-{_indent(candidates("n_fluid += 1 if tag[j] == FLUID else 0", dim, distances=False), 12)}            if n_fluid > 0:
-{_indent(wall_pair, 16)}'''
     pass_sources = "\n".join(textwrap.dedent(ps.source) for ps in extra_passes)
-    pressure_rho = _code_at(terms, "pressure_rho", 0)
-    pressure_body = _indent("tag_i = tag[i]\nrho_i = rho[i]\nrhoe = rho_i\n" + pressure_rho
-                            + "pi = eos_pressure(rhoe, ep)" if pressure_rho
-                            else "pi = eos_pressure(rho[i], ep)", 8)
     source = f'''"""Generated by sphkit.physics.wcsph; do not edit.
 dim: {dim}
 components: {", ".join(f"{s}={c.kind}" for s, c in components.items())}
 terms: {", ".join(t.name for t in terms) or "-"}
 """
-from math import sqrt
+from math import sqrt, acos, cos
 
 import numpy as np
 from numba import njit, prange
@@ -415,7 +450,7 @@ from sphkit.particles import FLUID, DUMMY, REPULSIVE, INLET, INACTIVE, LOST
 def pressure_pass(rho, p, pr2, tag, ep):
     n = rho.shape[0]
     for i in prange(n):
-{pressure_body}        p[i] = pi
+{_pressure_body(terms)}        p[i] = pi
         pr2[i] = pi / (rho[i] * rho[i])
 
 
@@ -440,20 +475,11 @@ def rates_pass({", ".join(args)}):
 {_indent(cell_of_i(dim), 8)}        drho_i = 0.0
         acc_i[k] = 0.0
         if tag_mode[tag_i] == {MODE_MOVES}:
-{fluid_loop}            acc[k, i] = acc_i[k] + g[k]
-{wall_loop}        drho[i] = drho_i
+{_fluid_source(terms, dim)}            acc[k, i] = acc_i[k] + g[k]
+{_wall_source(wall_tags, dim)}        drho[i] = drho_i
 
 {pass_sources}
 '''
-    source = expand_vectors(source, dim)
-    pressure_what = "; ".join(t.pressure_description for t in terms if t.pressure_description)
-    passes = [("eos", "pressure", f"p = {eos.kind}(ρ) for every particle" + (f"; {pressure_what}" if pressure_what else ""))]
-    passes += [(ps.phase, ps.name, ps.description) for ps in order if PHASES.index(ps.phase) < PHASES.index("rates")]
-    described = ["continuity Σ m_j v_ij·∇W", "pressure gradient"]
-    described += [t.description for t in terms if t.description]
-    described.append("gravity")
-    walls = f"; walls ({', '.join(w.lower() for w in wall_tags)}): continuity from fluid neighbours" if wall_tags else ""
-    passes.append(("rates", "rates", "fluid: " + " + ".join(described) + walls))
-    passes += [(ps.phase, ps.name, ps.description) for ps in order if ps.phase == "post_rates"]
-    return PassSource(source, tuple(sorted(deps)), passes, tuple(args), tuple(order)
-                      + tuple(ps for ps in extra_passes if ps.phase in ("integrate", "filters")), dim)
+    return PassSource(expand_vectors(source, dim), tuple(sorted(deps)), _stages(eos, terms, order, wall_tags),
+                      tuple(args), tuple(order) + tuple(ps for ps in extra_passes if ps.phase in ("integrate", "filters")),
+                      dim)

@@ -1,0 +1,86 @@
+"""What a run writes: the netCDF file of a :class:`~sphkit.engine.Simulation`, its static
+variables, per-frame fields and diagnostics (:class:`~sphkit.io.netcdf.RunWriter` does the
+writing)."""
+
+from __future__ import annotations
+
+import numpy as np
+import yaml
+
+from sphkit.io.netcdf import RunWriter
+from sphkit.particles import LOST
+
+
+class RunOutput:
+    """Opens ``sim.output_path`` and writes frames of ``sim``.
+
+    Static: ``mass`` [kg (m^(3−d))], ``tag`` (initial tag; flag values and meanings from the
+    scene's tag table), ``body`` (index of the particle's body; meanings = body names). Per
+    frame: position, velocity, density, pressure, ``lost`` (int8), ``state`` (current tag,
+    int8) and the terms' fields; diagnostics kinetic_energy, total_mass, max_speed, n_lost,
+    dt, density_min, density_max and the terms' diagnostics (dtype of the value returned).
+    Global attributes: the resolved config (YAML), each slot's kind and the scales.
+    """
+
+    def __init__(self, sim):
+        pa = sim.particles
+        cfg = sim.config
+        attrs = {
+            "config_yaml": yaml.safe_dump(cfg.model_dump(mode="json"), sort_keys=False),
+            "run_name": cfg.name or "",
+        }
+        for slot, comp in sim.plan.components.items():
+            attrs[f"component_{slot}"] = comp.kind
+        for key, value in sim.scales.__dict__.items():
+            if key != "tags":
+                attrs[f"scale_{key}"] = list(value) if isinstance(value, tuple) else value
+        tags = sorted(sim.scales.tags.values.items(), key=lambda kv: kv[1])
+        geo = sim.plan.geometry
+        static = {"mass": pa.in_id_order("mass"), "tag": pa.in_id_order("tag")}
+        static_attrs = {"tag": {"flag_values": np.array([v for _, v in tags], dtype=np.int8),
+                                "flag_meanings": " ".join(k.lower() for k, _ in tags)}}
+        if geo.body is not None:
+            static["body"] = geo.body  # particle ids are the initial order, fluid then walls
+            static_attrs["body"] = {"flag_values": np.arange(len(geo.body_names), dtype=np.int16),
+                                    "flag_meanings": " ".join(geo.body_names)}
+        # the terms' fields (name → (array, units, long_name)) and diagnostics (name → (units,
+        # long_name, function of the simulation)), as the simulation holds them
+        self.term_fields = sim._term_fields
+        self.term_diagnostics = sim._term_diagnostics
+        self.writer = RunWriter(
+            sim.output_path, sim.n_total, sim.scales.dim,
+            static=static,
+            attrs=attrs,
+            fields=("position", "velocity", "density", "pressure", "lost", "state", *self.term_fields),
+            diagnostics=("kinetic_energy", "total_mass", "max_speed", "n_lost", "dt",
+                         "density_min", "density_max", *self.term_diagnostics),
+            metadata={"density_min": ("kg m-3", "minimum fluid density"),
+                      "density_max": ("kg m-3", "maximum fluid density"),
+                      "state": ("1", "current tag of each particle (values and meanings as for tag: "
+                                + ", ".join(f"{v} {k.lower()}" for k, v in tags) + ")"),
+                      "body": ("1", "index of the particle's body (meanings: its flag_meanings)"),
+                      **{k: v[:2] for k, v in self.term_diagnostics.items()},
+                      **{k: v[1:] for k, v in self.term_fields.items()}},
+            static_attrs=static_attrs,
+            # the engine's own integer variables; a term's field or diagnostic is stored with
+            # the dtype of its array or of the value its function returns (int → int64)
+            dtypes={"lost": np.int8, "state": np.int8, "n_lost": np.int64},
+        )
+
+    def write_frame(self, sim, st, dt: float) -> None:
+        """One frame of ``sim`` at ``sim.t`` with its statistics ``st`` and last step ``dt`` [s]."""
+        pa = sim.particles
+        state = pa.in_id_order("tag")
+        self.writer.write_frame(
+            sim.t,
+            {"position": pa.in_id_order("pos"), "velocity": pa.in_id_order("vel"),
+             "density": pa.in_id_order("rho"), "pressure": pa.in_id_order("p"),
+             "lost": (state == LOST).astype(np.int8), "state": state,
+             **{k: pa.in_id_order(v[0]) for k, v in self.term_fields.items()}},
+            {"kinetic_energy": st.kinetic_energy, "total_mass": st.fluid_mass, "max_speed": st.vmax,
+             "n_lost": st.n_lost, "dt": dt, "density_min": st.rho_min, "density_max": st.rho_max,
+             **{k: v[2](sim) for k, v in self.term_diagnostics.items()}},
+        )
+
+    def close(self) -> None:
+        self.writer.close()

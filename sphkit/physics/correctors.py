@@ -60,7 +60,7 @@ def gradient_moment(positions, volumes, i: int, kernel, h: float) -> np.ndarray:
 
 def kgc_matrix(positions, volumes, i: int, kernel, h: float) -> np.ndarray:
     """The KGC matrix L_i = (Σ_j V_j ∇_i W_ij ⊗ (x_j − x_i))⁻¹ of Bonet & Lok (1999) eq. 45,
-    for particle ``i``, in any dimension (numpy reference of the compiled 2-D pass).
+    for particle ``i``, in any dimension (numpy reference of the compiled pass).
 
     ``positions`` (n, d) [m], ``volumes`` (n,) [m^d], ``h`` [m]; L is dimensionless. With it,
     Σ_j V_j (f_j − f_i) L_i ∇_i W_ij = ∇f exactly for every linear f. Raises
@@ -71,6 +71,7 @@ def kgc_matrix(positions, volumes, i: int, kernel, h: float) -> np.ndarray:
 
 
 def _fallback_count(sim) -> int:
+    """Diagnostic ``kgc_fallback_count``: fluid particles with ``kgc_fallback`` = 1 [-]."""
     pa = sim.particles
     return int(np.count_nonzero(pa.kgc_fallback[pa.tag == FLUID]))
 
@@ -83,24 +84,23 @@ class KGC(Corrector):
         ∇̃_i W_ij = L_i ∇_i W_ij,  L_i = (Σ_j V_j ∇_i W_ij ⊗ (x_j − x_i))⁻¹,  V_j = m_j/ρ_j
 
     so that Σ_j V_j (f_j − f_i) ∇̃_i W_ij reproduces ∇f exactly for linear f (first-order
-    consistency). L_i is computed once per rate evaluation by its own pass (phase
-    ``corrections``, after the wall fields, so that the volumes V_j are those of the current
-    evaluation), for fluid particles i, and stored per particle in ``kgc_L`` (d², n), row-major
-    (L_xx, L_xy, …); the d×d inverse is in closed form (adjugate) (``kgc_L`` and ``kgc_fallback`` are written for fluid particles
-    only; wall particles keep 0). The rates pass multiplies the raw gradient by L_i in the
-    continuity sum, the momentum sum, or both (``apply_to``). Since L_i ≠ L_j, the corrected
-    momentum sum no longer conserves linear momentum pairwise.
+    consistency). L_i (dimensionless) is computed once per rate evaluation by its own pass
+    (phase ``corrections``, after the wall fields, so that the volumes V_j are those of the
+    current evaluation), for fluid particles i, and stored per particle in ``kgc_L`` (d², n),
+    row-major (L_xx, L_xy, …); the d×d inverse is in closed form (adjugate). ``kgc_L`` and
+    ``kgc_fallback`` are written for fluid particles only; wall particles keep 0. The rates
+    pass multiplies the raw gradient by L_i in the continuity sum, the momentum sum, or both
+    (``apply_to``). Since L_i ≠ L_j, the corrected momentum sum no longer conserves linear
+    momentum pairwise.
 
     **Neighbours.** The consistency holds only if M_i is summed over the same neighbours as the
     SPH sums it corrects. The pass sums over every particle j in the cell list (FLUID, DUMMY,
     INLET, any other wall tag; LOST and INACTIVE particles are in no cell) *except* the tags in
     ``excluded_tags`` = (REPULSIVE,): every boundary model that makes REPULSIVE particles
     (``repulsive``, ``coupled_dynamic``) keeps them out of the continuity and momentum sums
-    (their ``fluid_pair_pre`` snippet sets m_j = 0 for them after adding the wall
-    force). Counting them in M would break the linear reproduction next to the wall: with
-    ``coupled_dynamic`` walls (face row at spacing dx/2) the corrected continuity sum of a
-    linear velocity field was then off by 10 % (median) to 43 % (max) within one support of
-    the wall, against 1e-15 with the row left out.
+    (their ``fluid_pair_pre`` snippet sets m_j = 0 for them after adding the wall force).
+    Counting them in M breaks the linear reproduction next to the wall (measurements:
+    docs/physics.md §5).
 
     **Fallback.** Where M_i is ill-conditioned, L_i = I (the raw gradient) and
     ``kgc_fallback`` = 1. The criterion is on the determinant relative to its value on the
@@ -111,28 +111,14 @@ class KGC(Corrector):
         fall back  ⇔  not ( det M_i > min_det · m^d )
 
     (this also catches det ≤ 0, a singular M of an isolated particle or a line of particles,
-    and NaN). Reasons for this criterion rather than PySPH's per-pair test
-    |‖L∇W‖₁ − ‖∇W‖₁| / (‖∇W‖₁ + 1e-4 h) < tol (``pysph/sph/wc/kernel_correction.py``):
-    it is decided once per particle in the pre-pass, so each particle's gradient is either
-    fully first-order consistent or fully raw (a per-pair mix is neither) and the flag and its
-    count are meaningful, and it costs no extra work per pair in the rates pass; relative to
-    the lattice value it means the same for every kernel and h/dx. M is symmetric positive
-    semi-definite for radial kernels, so det M = λ₁λ₂ is small exactly where the support is
-    truncated (each eigenvalue drops roughly with the fraction of the support filled in its
-    direction) or degenerate. Measured relative determinants (Wendland C2; h = 1.3·dx /
-    2·dx): interior 1; outermost row of a flat free surface 0.39 / 0.34, the row beneath it
-    0.92 / 0.65; convex free-surface corner 0.14 / 0.10; isolated particle 0. The default
-    ``min_det`` = 0.8 falls back on the outermost free-surface layer, corners, splashes,
-    isolated particles and any support missing about a fifth of its neighbours, and keeps
-    the correction everywhere else, including the second free-surface row at h = 1.3·dx and
-    next to the dummy wall layers, which fill the support.
-
-    Why 0.8 and not 0.5: with ``min_det`` = 0.5 the paper's dam break (KGC + Shepard +
-    ``coupled_dynamic``, dx = 0.01 m) blew up where the falling free surface meets the left
-    wall: particles there, with supports truncated on one side but det M above 0.5 of the
-    lattice value, got a strongly anisotropic L_i, accelerated along the wall to 8–19 m/s
-    (free fall gives 2 m/s at that time) and reached ρ = 768 kg/m³ (−23 %) by T = 1.4. With
-    0.8 the same run stayed within 997.8…1006.1 kg/m³ to T = 2.4 (docs/validation.md).
+    and NaN). It is decided once per particle, so each particle's gradient is either fully
+    first-order consistent or fully raw, and costs no work per pair in the rates pass (why
+    not PySPH's per-pair test: docs/physics.md §5). M is symmetric positive semi-definite for
+    radial kernels, so det M is small exactly where the support is truncated or degenerate.
+    The default ``min_det`` = 0.8 falls back on the outermost free-surface layer, corners,
+    splashes, isolated particles and any support missing about a fifth of its neighbours, and
+    keeps the correction everywhere else (measured determinants and the choice of 0.8:
+    docs/physics.md §5).
     """
 
     kind: Literal["kgc"] = "kgc"
@@ -153,45 +139,63 @@ class KGC(Corrector):
         return True
 
     def wcsph_terms(self, scales):
-        from sphkit.physics.wcsph import PassSpec, Term, grid_args
+        from sphkit.physics.wcsph import Term
 
         dim = scales.dim
         # every tag that no boundary model puts in the SPH sums (REPULSIVE and its copies)
         excluded = scales.tags.names_not_in_sums() if scales.tags is not None else self.excluded_tags
-        pass_args = ("pos", "rho", "mass", "tag", *grid_args(dim), "kp", "kgc_p", "kgc_vol", "kgc_L",
-                     "kgc_fallback")
-        lg = "sum(kgc_l[k, m] * gradW[m] for m in dims)"  # (L_i ∇W)_k
-        grad = {"both": f"gradc[k] = {lg}\ngradm[k] = gradc[k]\n",
-                "continuity": f"gradc[k] = {lg}\ngradm[k] = gradW[k]\n",
-                "momentum": f"gradc[k] = gradW[k]\ngradm[k] = {lg}\n"}[self.apply_to]
-        where = {"both": "continuity and momentum", "continuity": "continuity",
-                 "momentum": "momentum"}[self.apply_to]
         return [Term(
             name="kgc",
-            description=f"KGC L_i ∇W in {where}",
+            description=f"KGC L_i ∇W in {_APPLIED_TO[self.apply_to]}",
             args=("kgc_L",),
             params={"kgc_p": (float(scales.dx), float(self.min_det))},
             arrays={"kgc_L": (dim * dim, np.float64), "kgc_fallback": (False, np.int8),
                     "kgc_vol": (False, np.float64)},
             code={
                 "fluid_i": "for a in dims:\n    for b in dims:\n        kgc_l[a, b] = kgc_L[a * dim + b, i]",
-                "fluid_grad": grad,
+                "fluid_grad": _grad_code(self.apply_to),
             },
             branch_free=True,  # L_i ∇W is linear in ∇W: zero where the raw gradient is
-            passes=(PassSpec(
-                name="kgc",
-                func="kgc_pass",
-                source=_kgc_pass_source(pass_args, excluded, dim),
-                args=pass_args,
-                phase="corrections",
-                description=("fluid: KGC matrix L_i = (Σ_j V_j ∇W_ij ⊗ x_ji)⁻¹ (Bonet & Lok 1999); "
-                             f"L = I where det M < {self.min_det:g}·lattice value"),
-            ),),
+            passes=(_kgc_pass_spec(self.min_det, excluded, dim),),
             diagnostics={"kgc_fallback_count": (
                 "1", "number of fluid particles where KGC fell back to the raw kernel gradient "
                 "(at the last rate evaluation)", _fallback_count)},
             fields={"kgc_fallback": ("kgc_fallback", "1", "1 where KGC fell back to the raw gradient")},
         )]
+
+
+#: (L_i ∇W)_k in the rates pass (``kgc_l`` is L_i, ``gradW`` the raw gradient)
+_L_GRAD = "sum(kgc_l[k, m] * gradW[m] for m in dims)"
+
+#: the sums that use L_i ∇W, for each ``apply_to``
+_APPLIED_TO = {"both": "continuity and momentum", "continuity": "continuity", "momentum": "momentum"}
+
+
+def _grad_code(apply_to: str) -> str:
+    """``fluid_grad`` snippet: ``gradc`` (continuity) and ``gradm`` (momentum) are L_i ∇W or
+    the raw ∇W as ``apply_to`` ('both', 'continuity', 'momentum') selects."""
+    return {"both": f"gradc[k] = {_L_GRAD}\ngradm[k] = gradc[k]\n",
+            "continuity": f"gradc[k] = {_L_GRAD}\ngradm[k] = gradW[k]\n",
+            "momentum": f"gradc[k] = gradW[k]\ngradm[k] = {_L_GRAD}\n"}[apply_to]
+
+
+def _kgc_pass_spec(min_det: float, excluded_tags: tuple[str, ...], dim: int):
+    """The :class:`~sphkit.physics.wcsph.PassSpec` of ``kgc_pass`` (phase ``corrections``):
+    L_i for every fluid particle, L = I where det M_i ≤ ``min_det`` [-] × the lattice value;
+    ``excluded_tags`` are left out of M_i; ``dim`` the dimension of the pass."""
+    from sphkit.physics.wcsph import PassSpec, grid_args
+
+    pass_args = ("pos", "rho", "mass", "tag", *grid_args(dim), "kp", "kgc_p", "kgc_vol", "kgc_L",
+                 "kgc_fallback")
+    return PassSpec(
+        name="kgc",
+        func="kgc_pass",
+        source=_kgc_pass_source(pass_args, excluded_tags, dim),
+        args=pass_args,
+        phase="corrections",
+        description=("fluid: KGC matrix L_i = (Σ_j V_j ∇W_ij ⊗ x_ji)⁻¹ (Bonet & Lok 1999); "
+                     f"L = I where det M < {min_det:g}·lattice value"),
+    )
 
 
 def _kgc_pass_source(args: tuple[str, ...], excluded_tags: tuple[str, ...], dim: int) -> str:

@@ -118,6 +118,8 @@ class WallInstance:
     tag_values: dict = field(default_factory=dict)
     #: the model's tag name → this instance's tag name
     tag_names: dict = field(default_factory=dict)
+    #: the model's wall layers with this instance's tag values
+    layers: list = field(default_factory=list)
 
     @property
     def label(self) -> str:
@@ -134,14 +136,25 @@ def wall_instances(bodies, default_model, table: TagTable, support: float, dx: f
         inst = next((w for w in out if w.model == model), None)
         if inst is None:
             inst = WallInstance(model, "" if not out else f"_{len(out)}")
+            own = getattr(model, "tags", {})  # a model's own tag names → whether in the SPH sums
             for layer in model.wall_layers(support, dx):
-                base = TAG_NAMES[layer.tag].upper()
-                name = base + inst.suffix
-                if inst.suffix:
-                    inst.tag_values[layer.tag] = table.add(name, table.in_sums[base], owner=inst.label)
+                if isinstance(layer.tag, str):  # a tag the model registers
+                    base = layer.tag
+                    if base not in own:
+                        raise ValueError(f"boundary kind {model.kind!r}: wall layer tag {base!r} is not in "
+                                         f"its 'tags' declaration {sorted(own)}")
+                    in_sums = own[base]
                 else:
-                    inst.tag_values[layer.tag] = layer.tag
+                    base = TAG_NAMES[layer.tag].upper()
+                    in_sums = table.in_sums[base]
+                name = base + inst.suffix
+                if name in table.values and (not isinstance(layer.tag, str) and not inst.suffix):
+                    value = table.values[name]
+                else:
+                    value = table.add(name, in_sums, owner=f"boundary={model.kind}{inst.suffix}")
+                inst.tag_values[layer.tag] = value
                 inst.tag_names[base] = name
+                inst.layers.append(dataclasses.replace(layer, tag=value))
             out.append(inst)
         inst.bodies.append(body)
     return out
@@ -173,11 +186,10 @@ def assemble(case, instances: list[WallInstance], support: float, dx: float, tab
             fluid_vel.append(v)
             fluid_body.append(np.full(pts.shape[1], idx, dtype=np.int16))
     for inst in instances:
-        layers = inst.model.wall_layers(support, dx)
-        layers_all += layers
+        layers_all += inst.layers
         for body in inst.bodies:
-            pts, tags = body.particles(layers)
-            tags = np.asarray([inst.tag_values[int(t)] for t in tags], dtype=np.int8)
+            pts, tags = body.particles(inst.layers)
+            tags = np.asarray(tags, dtype=np.int8)
             wall_parts.append(pts)
             wall_tags.append(tags)
             wall_body.append(np.full(pts.shape[1], names.index(body.label()), dtype=np.int16))
@@ -203,7 +215,7 @@ def assemble_single(case, wall_layers):
 
     table = TagTable()
     inst = WallInstance(_Layers(), "", [b for b in case.bodies() if b.role == "wall"],
-                        {layer.tag: layer.tag for layer in wall_layers})
+                        {layer.tag: layer.tag for layer in wall_layers}, layers=list(wall_layers))
     return assemble(case, [inst] if inst.bodies else [], 0.0, case.dx, table)
 
 

@@ -50,12 +50,13 @@ class WallLayer:
     """One layer of wall particles parallel to the wall faces.
 
     ``offset`` [m] is the distance behind the face (0 = on the face), ``spacing`` [m] the
-    particle spacing along the layer, ``tag`` the particle tag of the layer.
+    particle spacing along the layer, ``tag`` the particle tag of the layer: a built-in tag
+    value, or the name of a tag the boundary model declares (``Boundary.tags``).
     """
 
     offset: float
     spacing: float
-    tag: int
+    tag: int | str
 
 
 def dummy_layers(n: int, dx: float, tag: int, first: float = 0.5) -> list[WallLayer]:

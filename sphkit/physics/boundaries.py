@@ -168,6 +168,9 @@ class Boundary(Component):
     """Base of every boundary model."""
 
     slot: ClassVar[str] = "boundary"
+    #: tags this model registers beyond the built-in DUMMY/REPULSIVE (name → whether its
+    #: particles enter the SPH sums of fluid neighbours); a WallLayer may then carry the name
+    tags: ClassVar[dict[str, bool]] = {}
 
     def n_layers(self, support_radius: float, dx: float) -> int:
         """Number of wall-particle rows per wall (the face row included, if any)."""

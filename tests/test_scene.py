@@ -125,3 +125,39 @@ def test_tag_table_registers_names_once():
         table.add("SPRING", owner="boundary=other")
     with pytest.raises(ValueError, match="upper-case identifier"):
         table.add("spring")
+
+
+def test_a_model_registers_its_own_tag():
+    """A boundary model whose wall row has a tag of its own (declared in ``tags``) gets it
+    registered, in the generated module as a constant, and left out of KGC's sums when it
+    is not in the SPH sums."""
+    from typing import ClassVar, Literal
+
+    from sphkit.geometry.lattice import WallLayer
+    from sphkit.physics.boundaries import Repulsive
+    from sphkit.physics.wcsph import Term
+
+    class Spring(Repulsive):
+        kind: Literal["spring_test"] = "spring_test"
+        tags: ClassVar[dict] = {"SPRING": False}
+
+        def wall_layers(self, support_radius, dx):
+            return [WallLayer(0.5 * dx, 0.5 * dx, "SPRING")]
+
+        def wcsph_terms(self, scales):
+            return [Term("spring", args=("spring_k",), params={"spring_k": (1.0,)}, branch_free=True,
+                         code={"fluid_pair_pre": "on_row = tag[j] == SPRING\n"
+                                                 "acc_i[k] += (spring_k[0] if on_row else 0.0) * x_ij[k]\n"
+                                                 "m_j = 0.0 if on_row else m_j"})]
+
+    from sphkit.particles import TagTable
+    from sphkit.scene import wall_instances
+    from sphkit.physics.bodies import Tank
+
+    table = TagTable()
+    (inst,) = wall_instances([Tank(name="t", size=(1.0, 1.0))], Spring(), table, 0.05, DX)
+    value = table.values["SPRING"]
+    assert value >= 6 and inst.layers[0].tag == value and "SPRING" in table.names_not_in_sums()
+    pts, tags = Tank(name="t", size=(1.0, 1.0)).particles(inst.layers)
+    assert set(np.unique(tags)) == {value}
+    assert f"SPRING = {value}" in table.constants_source()

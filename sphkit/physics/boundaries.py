@@ -224,9 +224,8 @@ class Dummy(Boundary):
       applies it (``TaitEOSHGCorrection`` clamps the density it evaluates, and its
       ``WCSPHStep`` corrector starts again from the unclamped density of the step's start). A
       wall that fluid has pulled on (Dρ < 0) then stays below ρ0 and must be compressed back
-      before it pushes: measured in the 2-D dam break at dx = 0.02 m, wall densities fall to
-      783 kg m-3 by t = 0.45 s and the surge front is 9 mm behind the ``state`` run's
-      (``benchmarks/RESULTS.md``, PySPH comparison). Offered to reproduce PySPH's scheme.
+      before it pushes (measurements: docs/physics.md §8.1). Offered to reproduce PySPH's
+      scheme.
 
     ``velocity`` (the wall velocity seen by the viscous term only):
 
@@ -273,39 +272,13 @@ class Dummy(Boundary):
         return -math.inf
 
     def wcsph_terms(self, scales):
-        from sphkit.physics.wcsph import PassSpec, Term
-
         adami = self.pressure == "adami"
         no_slip = self.velocity == "no_slip"
         terms = []
         if adami or no_slip:
-            src, args = _wall_pass("tag[i] == DUMMY", "adami" if adami else "", gravity=adami,
-                                   ghost_velocity=no_slip, clamp=self.clamp, dim=scales.dim)
-            what = []
-            if adami:
-                what.append("p_w = [Σ_f p_f W + g·Σ_f ρ_f x_wf W]/Σ_f W, ρ_w = EOS⁻¹(p_w) "
-                            f"(Adami et al. 2012{', p_w ≥ 0' if self.clamp else ''})")
-            if no_slip:
-                what.append("ghost velocity v_w = 2 v_wall − Σ_f v_f W/Σ_f W (Adami et al. 2012)")
-            terms.append(Term(
-                name="adami_walls" if adami else "no_slip_walls",
-                description="no-slip wall velocity in the viscous term" if no_slip else "",
-                args=("wall_vel",) if no_slip else (),
-                arrays={"wall_vel": (True, np.float64)} if no_slip else {},
-                code={"fluid_visc_velocity": _no_slip_code()} if no_slip else {},
-                branch_free=True,  # a velocity only, multiplied by m_j f x_ij
-                passes=(PassSpec("wall fields", WALL_PASS, src, args, "wall_fields",
-                                 "dummy walls: " + "; ".join(what)),),
-            ))
+            terms.append(_dummy_wall_fields_term(adami, no_slip, self.clamp, scales.dim))
         if not adami:
-            pressure_clamp = self.clamp and self.clamp_at == "pressure"
-            terms.append(Term(
-                name="dummy_walls", continuity_tags=("DUMMY",),
-                code={"pressure_rho": "rhoe = max(rhoe, ep[0]) if tag_i == DUMMY else rhoe"}
-                if pressure_clamp else {},
-                pressure_description="walls: p = p(max(ρ, ρ0)), ρ unclamped (Hughes & Graham 2010)"
-                if pressure_clamp else "",
-            ))
+            terms.append(_dummy_continuity_term(self.clamp and self.clamp_at == "pressure"))
         return terms
 
     def n_layers(self, support_radius, dx):
@@ -314,6 +287,48 @@ class Dummy(Boundary):
     def wall_layers(self, support_radius, dx):
         # lattice layers at (k + ½)dx behind the face: the fluid lattice continued
         return dummy_layers(self.n_layers(support_radius, dx), dx, DUMMY)
+
+
+def _dummy_wall_fields_term(adami: bool, no_slip: bool, clamp: bool, dim: int):
+    """Term of :class:`Dummy` walls with a ``wall_fields`` pass over DUMMY particles: Adami's
+    wall pressure and density (``adami``; p_w ≥ 0 with ``clamp``, else p_w ≥ p(ρ0/2)) and/or
+    the no-slip ghost velocity ``wall_vel`` in the viscous term (``no_slip``), Adami, Hu &
+    Adams (2012) JCP 231:7057; ``dim`` the dimension of the pass."""
+    from sphkit.physics.wcsph import PassSpec, Term
+
+    src, args = _wall_pass("tag[i] == DUMMY", "adami" if adami else "", gravity=adami,
+                           ghost_velocity=no_slip, clamp=clamp, dim=dim)
+    what = []
+    if adami:
+        what.append("p_w = [Σ_f p_f W + g·Σ_f ρ_f x_wf W]/Σ_f W, ρ_w = EOS⁻¹(p_w) "
+                    f"(Adami et al. 2012{', p_w ≥ 0' if clamp else ''})")
+    if no_slip:
+        what.append("ghost velocity v_w = 2 v_wall − Σ_f v_f W/Σ_f W (Adami et al. 2012)")
+    return Term(
+        name="adami_walls" if adami else "no_slip_walls",
+        description="no-slip wall velocity in the viscous term" if no_slip else "",
+        args=("wall_vel",) if no_slip else (),
+        arrays={"wall_vel": (True, np.float64)} if no_slip else {},
+        code={"fluid_visc_velocity": _no_slip_code()} if no_slip else {},
+        branch_free=True,  # a velocity only, multiplied by m_j f x_ij
+        passes=(PassSpec("wall fields", WALL_PASS, src, args, "wall_fields",
+                         "dummy walls: " + "; ".join(what)),),
+    )
+
+
+def _dummy_continuity_term(pressure_clamp: bool):
+    """Term of :class:`Dummy` walls whose density is continuity-evolved (DBC, Crespo et al.
+    2007); with ``pressure_clamp`` their pressure is p(max(ρ, ρ0)) with ρ unclamped (Hughes &
+    Graham 2010), at the pressure pass's ``pressure_rho`` insertion point."""
+    from sphkit.physics.wcsph import Term
+
+    return Term(
+        name="dummy_walls", continuity_tags=("DUMMY",),
+        code={"pressure_rho": "rhoe = max(rhoe, ep[0]) if tag_i == DUMMY else rhoe"}
+        if pressure_clamp else {},
+        pressure_description="walls: p = p(max(ρ, ρ0)), ρ unclamped (Hughes & Graham 2010)"
+        if pressure_clamp else "",
+    )
 
 
 class Repulsive(Boundary):
@@ -325,55 +340,32 @@ class Repulsive(Boundary):
     (the fluid near a wall has a truncated kernel support), carry no pressure (p = 0) and do
     not move.
 
-    Layout (``offset = 0.5``, ``r0 = 1.0``, in dx). In Monaghan's layout the fluid at rest
-    sits r0 (the initial particle spacing) from the boundary particles, where F(r0) = 0: the
-    force acts only on fluid that comes closer than its resting position (Liu & Liu's code
-    does the same with r0 = dx/2 for fluid dx/2 from the boundary row). sphkit's fluid lattice
-    has its first row dx/2 inside the face, so the row sits dx/2 *behind* the face (where the
-    first dummy row of the other models sits), at distance offset + ½ = 1 dx = r0 from the
-    resting fluid. The face itself is then r0/2 from the row, where (r0/r)^12 = 4096: fluid
-    does not cross it. The rule for any other choice is r0 = offset + ½; with the row on the
-    face (offset 0) that is r0 = ½ (measured below). r0 must not exceed the kernel support.
+    Layout (``offset = 0.5``, ``r0 = 1.0``, in dx): as in Monaghan's layout, the fluid at rest
+    sits r0 from the row, where F(r0) = 0, so the force acts only on fluid that comes closer
+    than its resting position. sphkit's first fluid row is dx/2 inside the face, so the row
+    sits dx/2 *behind* the face (where the first dummy row of the other models sits), at
+    offset + ½ = 1 dx = r0 from the resting fluid; the face is r0/2 from the row, where
+    (r0/r)^12 = 4096: fluid does not cross it. The rule for any other choice is
+    r0 = offset + ½ (row on the face: r0 = ½). r0 must not exceed the kernel support.
 
     Defaults:
 
     * ``D = 'auto'`` = U² [m² s-2], U = c0/10, the speed at Mach 0.1 (the WCSPH rule
-      c0 ≈ 10 U_max, Monaghan 1994), which is the case's expected maximum speed
-      when ``eos.c0`` is 'auto' with the default c0_factor = 10. Liu & Liu (2003) ask for D "in
-      the same scale as the square of the largest velocity"; Monaghan (1994) takes 5gH (also
-      gH or 10gH) for gravity flows of depth H, whose speeds are ≈ √(gH) … 2√(gH). Why U²:
-      (i) the pair potential is Φ(s) = D[(s^12 − 1)/12 − (s^4 − 1)/4], s = r0/r, so fluid
-      arriving head-on at U stops where Φ = ½U²: at r = 0.82 r0 for D = U² (0.75 r0 at 2U), well
-      outside the face (0.5 r0); a larger D only stiffens the wall. (ii) The contact oscillation,
-      ω = √(8D)/r0 at r0, must be resolved by Δt = cfl·h/c0: with D = (c0/10)² this is
-      ωΔt = 0.25·√8/10·h/r0 = 0.14 at h = 2 dx for every c0 and dx, against 0.32 for D = 5gH
-      in the tank (c0 = 10√(gH)). Measured (below): the tank depends on ωΔt, not on D itself.
+      c0 ≈ 10 U_max, Monaghan 1994), the case's expected maximum speed when ``eos.c0`` is
+      'auto' with the default c0_factor = 10 (Liu & Liu 2003: D "in the same scale as the
+      square of the largest velocity"). Fluid arriving head-on at U stops at r = 0.82 r0, well
+      outside the face (0.5 r0); a larger D only stiffens the wall. The contact oscillation
+      ω = √(8D)/r0 is resolved by Δt = cfl·h/c0: ωΔt = 0.25·√8/10·h/r0 = 0.14 at h = 2 dx for
+      every c0 and dx, and ωΔt, not D itself, is what matters (derivation, and why not
+      Monaghan's 5gH: docs/physics.md §12).
     * ``spacing = 0.5`` dx along the row: with spacing dx (and r0 = dx) a fluid particle
       midway between two row particles is repelled only below 0.87 dx, so the barrier is
       corrugated; dx/2 (as for the wall row of Chalk et al. 2020) gives a nearly uniform one.
-      Jet closest approach to the face: 0.27 dx with dx/2, 0.14 dx with dx.
 
-    Measured (``configs/hydrostatic_tank.yaml``: h = 2 dx, dx = 0.02 m, to t = 4.515 s; and the
-    jet impact ``configs/jet_impact.yaml``, U = 18 m/s, c0 = 180 m/s, h = 1.3 dx; ``docs/physics.md``):
-
-    * row on the face, r0 = dx (the former default): the fluid starts at r0/2, tank stops on
-      the density guard in 4 steps (D = 5gH or gH); jet: no crossing, closest 0.77 dx.
-    * row on the face, r0 = dx/2: tank stops at 0.042 s (h = 2 dx), or runs with interior
-      L1/L∞ 46 %/180 % (h = 1.3 dx; D = 5gH); jet stops on the density guard at first contact
-      (ρ > 1.5 ρ0).
-    * row dx/2 behind, r0 = dx (default): jet 0 crossings, closest approach 0.27 dx from the
-      face, peak density error 13 %; tank runs, interior L1/L∞ 3.0 %/34 %, max speed 0.48 m/s
-      with D = gH (the 'auto' value there; 3.2 %/40 %, 0.39 m/s in
-      ``tests/validation/test_hydrostatic_boundaries.py``, which writes fewer frames), but
-      20 %/110 % and 1.1 m/s with D = 5gH (ωΔt = 0.32), and 4.1 %/32 %, 0.04 m/s at t = 1.5 s
-      with D = 5gH and cfl 0.1.
-    * row dx behind, r0 = 1.5 dx (same rule): jet closest 0.19 dx; tank (D = 5gH) 5.3 %/56 %.
-
-    The remaining tank error is the model's: no wall particle is in the fluid's sums, so
-    within one support (4 dx at h = 2 dx) of a wall the pressure term pushes the fluid into the
-    wall and the force of the row alone holds it; the bed rows are compressed (first row at
-    0.41 dx instead of 0.5 dx) and slide. Use ``coupled_dynamic`` or ``dummy`` where pressure
-    near a wall matters.
+    No wall particle is in the fluid's sums, so within one support of a wall the pressure term
+    pushes the fluid into the wall and the force of the row alone holds it: use
+    ``coupled_dynamic`` or ``dummy`` where pressure near a wall matters. Measurements of the
+    layouts, strengths and spacings: docs/physics.md §8.3.
     """
 
     kind: Literal["repulsive"] = "repulsive"
@@ -435,13 +427,11 @@ class CoupledDynamic(Boundary):
       continued around the corners), fill the kernel support and enter the fluid's continuity
       and momentum sums like fluid particles (velocity 0).
 
-    Layout choice: the dummy rows sit at (k + ½)dx rather than k·dx. With rows at k·dx the
-    solid (one row per dx of depth, each standing for a dx-thick slab) would reach dx/2 into the
-    first fluid row's volume; with (k + ½)dx the dummy lattice is the fluid lattice continued,
-    so a wall particle stands for exactly the solid behind the face and the wall has the fluid's
-    number density. The repulsive row is therefore *not* in the SPH sums: adding it would put
-    1 + dx/spacing rows in the first dx behind the face, an over-dense wall. Its fields are
-    estimated all the same (the "field functions of virtual solid particles" of the CDSBT
+    With the dummy rows at (k + ½)dx (not k·dx, which would put solid dx/2 into the first fluid
+    row's volume) a wall particle stands for exactly the solid behind the face and the wall has
+    the fluid's number density. The repulsive row is therefore *not* in the SPH sums: adding it
+    would put 1 + dx/spacing rows in the first dx behind the face, an over-dense wall (layout
+    choices: docs/physics.md §12). Its fields are estimated all the same (the "field functions of virtual solid particles" of the CDSBT
     abstract): p = Shepard interpolation Σ_f p_f W/Σ_f W of the fluid, ρ = EOS⁻¹(p), in the
     ``wall_fields`` pass, in both ``dummy_fields`` modes (integrators evolve only DUMMY density,
     and these values are only read out, e.g. as the pressure on the face).
@@ -453,25 +443,14 @@ class CoupledDynamic(Boundary):
     * ``interpolate``: p_D = Σ_f p_f W_Df / Σ_f W_Df (Adami's formula without the gravity term),
       ρ_D = EOS⁻¹(p_D); p ≥ 0 if ``clamp``; p = 0, ρ = ρ0 without fluid neighbours.
 
-    ``cutoff`` Δd = 0.5 dx (default). In χ = 1 − r/Δd of Liu, Shao & Chang, Δd is the initial
-    particle spacing [M] and, in their layout, resting fluid sits Δd from the boundary
-    particles, so χ = 0 at rest and the force acts only on fluid that approaches closer than
-    its resting position. In this layout the first fluid row rests dx/2 from the face row, so
-    the equivalent cut-off is Δd = dx/2 (the rule: Δd = the resting distance of the first fluid
-    row from the repulsive row; cf. Liu & Liu's r0 = dx/2 for fluid dx/2 from their boundary
-    row). Chalk et al. (2020) use 1.5 dx (face spacing dx/2). With Δd = dx or 1.5 dx the
-    force acts on fluid at rest (≈ 1.05 or 1.66 × 0.01 c0²/dx on a first-row particle, 26 g
-    in the tank) and pushes it off the wall, where the dummy walls were already holding it.
-    Measured in the hydrostatic tank (``configs/hydrostatic_tank.yaml``, h = 2 dx, dummy
-    fields by continuity, no corrector): Δd = 1.0 dx lifts the first row to 0.86 dx and gives an
-    interior pressure error L∞ = 18 % at t = 4.5 s; Δd = 1.5 dx: 1.33 dx and 36 % at t = 1.5 s;
-    Δd = 0.5 dx: first row stays at 0.50 dx, L∞ = 1.4 % at t = 4.515 s (as dummy walls alone,
-    1.4 %; ``interpolate``: 1.9 %; with KGC 1.9 % / 2.2 %). In the jet impact
-    (``configs/jet_impact.yaml``, U = 18 m/s) no fluid crosses the face with either cut-off:
-    closest approach 0.68 dx (Δd = 0.5 dx) / 0.69 dx (1.0 dx) with ``continuity`` dummies,
-    whose pressure alone keeps the fluid beyond dx/2, so the soft force never acts there;
-    0.28 dx / 0.37 dx with ``interpolate``, where it does; peak density error 14 % / 14 %
-    (``continuity``) and 19 % / 18 % (``interpolate``). ``docs/physics.md`` lists the commands.
+    ``cutoff`` Δd = 0.5 dx (default), the resting distance of the first fluid row from the face
+    row, so χ = 0 at rest and the force acts only on fluid that approaches closer than its
+    resting position, as in the layout of Liu, Shao & Chang (Δd the initial particle spacing
+    [M], resting fluid Δd from the boundary particles; cf. Liu & Liu's r0 = dx/2 for fluid dx/2
+    from their boundary row). Chalk et al. (2020) use 1.5 dx (face spacing dx/2). With Δd = dx
+    or 1.5 dx the force acts on fluid at rest (≈ 1.05 or 1.66 × 0.01 c0²/dx on a first-row
+    particle, 26 g in the tank) and pushes it off the wall, where the dummy walls were already
+    holding it (measurements of the cut-offs: docs/physics.md §8.4).
     ``repulsive_spacing`` = 0.5 dx (Chalk et al. 2020: "dummy and repulsive particles at the
     wall boundary ... spaced apart by Δx/2") keeps the force field along the face smooth.
     """
@@ -499,14 +478,10 @@ class CoupledDynamic(Boundary):
         return (0.01 * scales.c0 * scales.c0, 1.0 / (float(self.cutoff) * scales.dx), 1.0 / (0.75 * scales.h))
 
     def wcsph_terms(self, scales):
-        from sphkit.physics.wcsph import PassSpec, Term, import_line
+        from sphkit.physics.wcsph import Term, import_line
 
         cp = self.force_params(scales)
         interp = self.dummy_fields == "interpolate"
-        i_filter = "tag[i] == REPULSIVE or tag[i] == DUMMY" if interp else "tag[i] == REPULSIVE"
-        src, args = _wall_pass(i_filter, "shepard", gravity=False, ghost_velocity=False, clamp=self.clamp,
-                               dim=scales.dim)
-        who = "repulsive row and dummies" if interp else "repulsive row"
         return [Term(
             name="coupled_dynamic_walls",
             description=f"CDSBT soft wall force 0.01 c0² χ f(η) x/r² (Liu, Shao & Chang 2012; "
@@ -518,9 +493,7 @@ class CoupledDynamic(Boundary):
             code={"fluid_pair_pre": _repulsive_pair("cdsbt_force", "cdp")},
             branch_free=True,
             pair_near_tags=("REPULSIVE",),
-            passes=(PassSpec("wall fields", WALL_PASS, src, args, "wall_fields",
-                             f"CDSBT {who}: p = Σ_f p_f W/Σ_f W, ρ = EOS⁻¹(p)"
-                             + (", p ≥ 0" if self.clamp else "")),),
+            passes=(_cdsbt_wall_fields_pass(interp, self.clamp, scales.dim),),
             continuity_tags=() if interp else ("DUMMY",),
         )]
 
@@ -533,6 +506,19 @@ class CoupledDynamic(Boundary):
     def wall_layers(self, support_radius, dx):
         face = WallLayer(0.0, float(self.repulsive_spacing) * dx, REPULSIVE)
         return [face, *dummy_layers(self.n_dummy_layers(support_radius, dx), dx, DUMMY)]
+
+
+def _cdsbt_wall_fields_pass(interpolate: bool, clamp: bool, dim: int):
+    """The ``wall_fields`` pass of :class:`CoupledDynamic`: p = Σ_f p_f W/Σ_f W (Shepard
+    interpolation of the fluid pressure), ρ = EOS⁻¹(p), for the repulsive face row and, with
+    ``interpolate``, the dummies too; p ≥ 0 with ``clamp``; ``dim`` the dimension of the pass."""
+    from sphkit.physics.wcsph import PassSpec
+
+    i_filter = "tag[i] == REPULSIVE or tag[i] == DUMMY" if interpolate else "tag[i] == REPULSIVE"
+    src, args = _wall_pass(i_filter, "shepard", gravity=False, ghost_velocity=False, clamp=clamp, dim=dim)
+    who = "repulsive row and dummies" if interpolate else "repulsive row"
+    return PassSpec("wall fields", WALL_PASS, src, args, "wall_fields",
+                    f"CDSBT {who}: p = Σ_f p_f W/Σ_f W, ρ = EOS⁻¹(p)" + (", p ≥ 0" if clamp else ""))
 
 
 @hookimpl

@@ -26,7 +26,7 @@ c²_ij = (p_i − p_j)/(ρ_i − ρ_j), p = p_EOS(ρ) of the run:
   p_i − p_j = Δp^H_ij, so Δ_ij = 0 to round-off for every pair at every depth.
 * It is exactly antisymmetric in (i, j), so Σ_i V_i D_i = 0 over the fluid.
 * Where |ρ_i − ρ_j| ≤ η = 10⁻⁶ ρ0 (e.g. a lattice row at one depth) the secant is 0/0 and
-  c²_ij is the central difference of p_EOS over ρ̄_ij ± η instead (the two agree to ~1e-11).
+  c²_ij is the central difference of p_EOS over ρ̄_ij ± η instead.
 * Linear EOS: c²_ij = c0², ρ_i^H − ρ_j^H = ρ0 g·x_ij / c0².
 * Tait: DualSPHysics uses ρ_j^H − ρ_i^H = ρ0[(1 + ρ0 g (z_i − z_j)/B)^{1/γ} − 1], the EOS
   evaluated from the free-surface pressure p = 0. It agrees to first order in ρ0 g Δz/B but

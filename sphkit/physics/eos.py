@@ -2,7 +2,8 @@
 
 Jitted functions take ``(rho, ep)`` where ``ep`` is the runtime tuple from
 :meth:`EquationOfState.params`. An integral exponent is passed as an integer so that numba
-evaluates ``x ** gamma`` by repeated multiplication (a runtime float power was ~20× slower).
+evaluates ``x ** gamma`` by repeated multiplication, much faster than a runtime float power
+(measurement: docs/physics.md §2).
 """
 
 from __future__ import annotations

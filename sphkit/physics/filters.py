@@ -45,7 +45,6 @@ class NoFilter(DensityFilter):
     kind: Literal["none"] = "none"
 
 
-
 def _args(dim: int) -> tuple[str, ...]:
     """Arguments of a filter pass (before the filter's own parameters)."""
     from sphkit.physics.wcsph import grid_args
@@ -164,13 +163,11 @@ class MLSFilter(PeriodicDensityFilter):
     direction. The criterion is therefore on the cloud's standard
     deviation in its thinnest direction, σ_min = √λ_min(Σ): MLS is used where
     σ_min > ``min_spread``·R, else Shepard. It is dimensionless and independent of the particle
-    volume; in units of R it depends little on the kernel. Measured on the initial lattices
-    (Wendland C2/C4, cubic, quintic; h = 1–2 dx): σ_min/R = 0.23–0.28 inside the fluid,
-    0.15–0.19 at a flat free surface, at a corner of the fluid or (fluid-only sums) at a wall,
-    ≥ 0.08 on such surfaces with positions disordered by ±0.4 dx. It tends to 0 for an isolated
+    volume; in units of R it depends little on the kernel. It tends to 0 for an isolated
     particle, a pair, a single-file filament or a nearly collinear splash, where the linear fit
     would extrapolate noise. The default 0.05 keeps MLS on every regular or disordered surface
-    and corner and falls back only for such degenerate stencils.
+    and corner and falls back only for such degenerate stencils (measured σ_min/R:
+    docs/physics.md §6).
     """
 
     kind: Literal["mls"] = "mls"

@@ -1,7 +1,7 @@
 """Smoothing kernels (slot ``kernel``).
 
-Convention (``reference/physics.md`` §1(h)): q = r/h, W(r, h) = σ_d / h^d · w(q), support
-``support``·h. Each kernel gives jitted shape functions w(q) and dw/dq(q) per dimension; the
+Convention (Monaghan & Lattanzio 1985, A&A 149:135; Monaghan 1992, ARA&A 30:543): q = r/h,
+W(r, h) = σ_d / h^d · w(q) [1/m^d], support ``support``·h. Each kernel gives jitted shape functions w(q) and dw/dq(q) per dimension; the
 scheduler composes them into the passes with the runtime parameters from :meth:`Kernel.params`.
 """
 

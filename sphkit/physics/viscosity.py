@@ -101,8 +101,8 @@ class Artificial(Viscosity):
         local = self.sound_speed == "local"
         passes, arrays, args = (), {}, ("vp",)
         if local:
-            # c(ρ) once per particle in its own pass: evaluated per pair, the power's loop
-            # (numba's integer pow) kept the pair loop from vectorising (2.5× the step time)
+            # c(ρ) once per particle in its own pass, so that the pair loop has no power
+            # (numba's integer pow loop) and vectorises (measurement: docs/physics.md §3)
             passes = (PassSpec("sound speed", "sound_speed_pass", _SOUND_SPEED_PASS, ("rho", "cs", "ep"),
                                "fields", "c_i = √(dp/dρ)(ρ_i) for the viscosity's c̄_ij"),)
             arrays = {"cs": (False, np.float64)}

@@ -173,142 +173,24 @@ class RunWriter:
         self.diagnostics = tuple(diagnostics)
         self._metadata = {**DEFAULT_METADATA, **(metadata or {})}
         self._n_frames = 0
-
-        names = [*_COORDS, *self.fields, *self.diagnostics, *static]
-        duplicates = sorted({name for name in names if names.count(name) > 1})
-        if duplicates:
-            raise ValueError(f"variable names used more than once: {duplicates}")
-        self._dtypes = {name: np.dtype(dt) for name, dt in (dtypes or {}).items()}
-        unknown_dtypes = set(self._dtypes) - set(self.fields) - set(self.diagnostics)
-        if unknown_dtypes:
-            raise ValueError(f"dtypes given for undeclared fields/diagnostics: {sorted(unknown_dtypes)}")
-        unknown_attrs = set(static_attrs or {}) - set(static)
-        if unknown_attrs:
-            raise ValueError(f"static_attrs given for unknown static variables: {sorted(unknown_attrs)}")
+        self._dtypes = _checked_declarations(self.fields, self.diagnostics, static, dtypes or {},
+                                             static_attrs or {})
 
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._ds = netCDF4.Dataset(self.path, mode="w", format="NETCDF4")
         try:
-            self._define(static, attrs, static_attrs or {})
+            _define_coordinates(self._ds, n_particles, dim)
+            _define_static(self._ds, static, static_attrs or {}, self._metadata, n_particles, dim)
+            _set_global_attrs(self._ds, attrs)
             self._ds.sync()
         except BaseException:
             self._ds.close()
             raise
 
-    # -- definition ---------------------------------------------------------------------------
-
-    def _meta(self, name: str) -> tuple[str, str]:
-        return self._metadata.get(name, ("1", name))
-
-    def _create(self, name: str, dtype: np.dtype, dims: tuple[str, ...], chunks=None):
-        units, long_name = self._meta(name)
-        var = self._ds.createVariable(name, dtype, dims, chunksizes=chunks)
-        var.units = units
-        var.long_name = long_name
-        return var
-
-    def _field_dims(self, vector: bool) -> tuple[tuple[str, ...], tuple[int, ...]]:
-        if vector:
-            return ("time", "particle", "spatial"), (1, self.n_particles, self.dim)
-        return ("time", "particle"), (1, self.n_particles)
-
-    def _define(self, static, attrs, static_attrs) -> None:
-        ds, n, dim = self._ds, self.n_particles, self.dim
-        ds.createDimension("time", None)
-        ds.createDimension("particle", n)
-        ds.createDimension("spatial", dim)
-
-        time = ds.createVariable("time", "f8", ("time",), chunksizes=(_TIME_CHUNK,))
-        time.units = "s"
-        time.long_name = "simulation time"
-        time.axis = "T"
-        particle = ds.createVariable("particle", "i8", ("particle",))
-        particle.units = "1"
-        particle.long_name = "permanent particle id"
-        particle[:] = np.arange(n, dtype=np.int64)
-        spatial = ds.createVariable("spatial", "i8", ("spatial",))
-        spatial.units = "1"
-        spatial.long_name = "spatial axis index"
-        spatial.axes = " ".join(_AXIS_LABELS[:dim])
-        spatial[:] = np.arange(dim, dtype=np.int64)
-
-        for name, values in static.items():
-            arr = np.asarray(values)
-            if arr.shape == (n,):
-                dims = ("particle",)
-            elif arr.shape == (n, dim):
-                dims = ("particle", "spatial")
-            else:
-                raise ValueError(
-                    f"static {name!r}: expected shape {(n,)} or {(n, dim)}, got {arr.shape}"
-                )
-            if arr.dtype == np.bool_:
-                arr = arr.astype(np.int8)
-            var = self._create(name, arr.dtype, dims)
-            for key, value in static_attrs.get(name, {}).items():
-                if key in _TYPED_ATTRS:
-                    value = np.asarray(value, dtype=arr.dtype)
-                var.setncattr(key, _attr_value(value))
-            var[:] = arr
-
-        for key, value in attrs.items():
-            ds.setncattr(key, _attr_value(value))
-        ds.Conventions = "CF-1.8"
-        if "title" not in attrs:
-            ds.title = "sphkit SPH run"
-        stamp = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
-        created = f"{stamp}: created by sphkit.io.netcdf.RunWriter"
-        ds.history = f"{created}\n{attrs['history']}" if "history" in attrs else created
-        try:
-            import sphkit
-
-            ds.sphkit_version = str(sphkit.__version__)
-        except Exception:  # noqa: BLE001 - version stamp is best effort
-            pass
-
-    # -- writing ------------------------------------------------------------------------------
-
     @property
     def n_frames(self) -> int:
         """Number of frames written so far."""
         return self._n_frames
-
-    def _check_dtype(self, kind: str, name: str, given: np.dtype) -> np.dtype:
-        """The dtype of variable ``name``: the existing variable's, else the declared one, else
-        ``given``. Raises TypeError if ``given`` data cannot be stored in it without changing
-        kind (e.g. float data in an integer variable)."""
-        if name in self._ds.variables:
-            target = np.dtype(self._ds.variables[name].dtype)
-        else:
-            target = self._dtypes.get(name, given)
-        if not np.can_cast(given, target, casting="same_kind"):
-            raise TypeError(f"{kind} {name!r}: cannot store {given} data in a {target} variable")
-        return target
-
-    def _check_field(self, name: str, value: Any) -> np.ndarray:
-        n, dim = self.n_particles, self.dim
-        arr = np.asarray(value)
-        if arr.dtype == np.bool_:
-            arr = arr.astype(np.int8)
-        if name in self._ds.variables:
-            expected = (n, dim) if self._ds.variables[name].ndim == 3 else (n,)
-            if arr.shape != expected:
-                raise ValueError(f"field {name!r}: expected shape {expected}, got {arr.shape}")
-        elif arr.shape not in ((n,), (n, dim)):
-            raise ValueError(
-                f"field {name!r}: expected shape {(n,)} or {(n, dim)}, got {arr.shape}"
-            )
-        return arr.astype(self._check_dtype("field", name, arr.dtype), copy=False)
-
-    def _check_diagnostic(self, name: str, value: Any) -> np.ndarray:
-        arr = np.asarray(value)
-        if arr.shape != ():
-            raise ValueError(f"diagnostic {name!r}: expected a scalar, got shape {arr.shape}")
-        if arr.dtype == np.bool_:
-            arr = arr.astype(np.int8)
-        if arr.dtype.kind not in "iuf":
-            raise TypeError(f"diagnostic {name!r}: expected a number, got {value!r}")
-        return arr.astype(self._check_dtype("diagnostic", name, arr.dtype), copy=False)
 
     def write_frame(
         self, time: float, fields: Mapping[str, np.ndarray], diagnostics: Mapping[str, float]
@@ -324,31 +206,15 @@ class RunWriter:
         """
         if not self._ds.isopen():
             raise ValueError(f"RunWriter for {self.path} is closed")
-        for kind, given, declared in (
-            ("field", fields, self.fields),
-            ("diagnostic", diagnostics, self.diagnostics),
-        ):
-            missing = [name for name in declared if name not in given]
-            extra = [name for name in given if name not in declared]
-            if missing or extra:
-                raise ValueError(f"{kind}s: missing {missing}, not declared {extra}")
+        _check_frame_names("field", fields, self.fields)
+        _check_frame_names("diagnostic", diagnostics, self.diagnostics)
         # Validate everything before writing anything, so a bad call leaves no partial frame.
-        arrays = {name: self._check_field(name, fields[name]) for name in self.fields}
-        scalars = {name: self._check_diagnostic(name, diagnostics[name]) for name in self.diagnostics}
-
+        ds, n, dim = self._ds, self.n_particles, self.dim
+        arrays = {name: _field_array(ds, self._dtypes, name, fields[name], n, dim) for name in self.fields}
+        scalars = {name: _diagnostic_array(ds, self._dtypes, name, diagnostics[name])
+                   for name in self.diagnostics}
         i = self._n_frames
-        for name, arr in arrays.items():
-            if name not in self._ds.variables:
-                dims, chunks = self._field_dims(arr.ndim == 2)
-                self._create(name, arr.dtype, dims, chunks)
-            self._ds.variables[name][i] = arr
-        for name, value in scalars.items():
-            if name not in self._ds.variables:
-                self._create(name, value.dtype, ("time",), (_TIME_CHUNK,))
-            self._ds.variables[name][i] = value
-        # Written last: a frame whose time is set is complete.
-        self._ds.variables["time"][i] = float(time)
-        self._ds.sync()
+        _append_frame(ds, self._metadata, i, time, arrays, scalars)
         self._n_frames = i + 1
         return i
 
@@ -369,6 +235,197 @@ class RunWriter:
             f"RunWriter({str(self.path)!r}, n_particles={self.n_particles}, dim={self.dim}, "
             f"n_frames={self._n_frames}, {state})"
         )
+
+
+# -- definition of a run file (helpers of RunWriter) -------------------------------------------
+
+
+def _checked_declarations(fields: tuple[str, ...], diagnostics: tuple[str, ...], static: Mapping,
+                          dtypes: Mapping[str, Any], static_attrs: Mapping) -> dict[str, np.dtype]:
+    """Check the names declared to :class:`RunWriter` and return ``dtypes`` as numpy dtypes.
+
+    Raises ValueError where a name is used more than once among the coordinates, ``fields``,
+    ``diagnostics`` and ``static``, where ``dtypes`` names an undeclared field or diagnostic,
+    or where ``static_attrs`` names a variable not in ``static``.
+    """
+    names = [*_COORDS, *fields, *diagnostics, *static]
+    duplicates = sorted({name for name in names if names.count(name) > 1})
+    if duplicates:
+        raise ValueError(f"variable names used more than once: {duplicates}")
+    parsed = {name: np.dtype(dt) for name, dt in dtypes.items()}
+    unknown_dtypes = set(parsed) - set(fields) - set(diagnostics)
+    if unknown_dtypes:
+        raise ValueError(f"dtypes given for undeclared fields/diagnostics: {sorted(unknown_dtypes)}")
+    unknown_attrs = set(static_attrs) - set(static)
+    if unknown_attrs:
+        raise ValueError(f"static_attrs given for unknown static variables: {sorted(unknown_attrs)}")
+    return parsed
+
+
+def _create_variable(ds, metadata: Mapping[str, tuple[str, str]], name: str, dtype: np.dtype,
+                     dims: tuple[str, ...], chunks=None):
+    """Create variable ``name`` in ``ds`` with its ``units`` and ``long_name`` from
+    ``metadata`` (units "1" and the name itself where ``metadata`` lacks it)."""
+    units, long_name = metadata.get(name, ("1", name))
+    var = ds.createVariable(name, dtype, dims, chunksizes=chunks)
+    var.units = units
+    var.long_name = long_name
+    return var
+
+
+def _field_dims(vector: bool, n: int, dim: int) -> tuple[tuple[str, ...], tuple[int, ...]]:
+    """Dimensions and chunk shape (one frame) of a per-frame field: ``(time, particle,
+    spatial)`` for a ``vector`` field of ``n`` particles in ``dim`` dimensions, else
+    ``(time, particle)``."""
+    if vector:
+        return ("time", "particle", "spatial"), (1, n, dim)
+    return ("time", "particle"), (1, n)
+
+
+def _define_coordinates(ds, n: int, dim: int) -> None:
+    """The dimensions ``time`` (unlimited), ``particle`` (``n``), ``spatial`` (``dim``) and
+    their coordinate variables: time [s], particle ids 0..n−1, axis indices 0..dim−1 with
+    ``axes`` = "x y[ z]"."""
+    ds.createDimension("time", None)
+    ds.createDimension("particle", n)
+    ds.createDimension("spatial", dim)
+
+    time = ds.createVariable("time", "f8", ("time",), chunksizes=(_TIME_CHUNK,))
+    time.units = "s"
+    time.long_name = "simulation time"
+    time.axis = "T"
+    particle = ds.createVariable("particle", "i8", ("particle",))
+    particle.units = "1"
+    particle.long_name = "permanent particle id"
+    particle[:] = np.arange(n, dtype=np.int64)
+    spatial = ds.createVariable("spatial", "i8", ("spatial",))
+    spatial.units = "1"
+    spatial.long_name = "spatial axis index"
+    spatial.axes = " ".join(_AXIS_LABELS[:dim])
+    spatial[:] = np.arange(dim, dtype=np.int64)
+
+
+def _define_static(ds, static: Mapping[str, np.ndarray], static_attrs: Mapping,
+                   metadata: Mapping[str, tuple[str, str]], n: int, dim: int) -> None:
+    """Write the time-independent variables: each array of ``static`` has shape ``(n,)`` or
+    ``(n, dim)`` (else ValueError), bool is stored as int8; ``static_attrs[name]`` adds
+    attributes, those CF types by their variable (``_TYPED_ATTRS``) cast to its dtype."""
+    for name, values in static.items():
+        arr = np.asarray(values)
+        if arr.shape == (n,):
+            dims = ("particle",)
+        elif arr.shape == (n, dim):
+            dims = ("particle", "spatial")
+        else:
+            raise ValueError(
+                f"static {name!r}: expected shape {(n,)} or {(n, dim)}, got {arr.shape}"
+            )
+        if arr.dtype == np.bool_:
+            arr = arr.astype(np.int8)
+        var = _create_variable(ds, metadata, name, arr.dtype, dims)
+        for key, value in static_attrs.get(name, {}).items():
+            if key in _TYPED_ATTRS:
+                value = np.asarray(value, dtype=arr.dtype)
+            var.setncattr(key, _attr_value(value))
+        var[:] = arr
+
+
+def _set_global_attrs(ds, attrs: Mapping[str, Any]) -> None:
+    """Global attributes: ``attrs`` (see :func:`_attr_value`), ``Conventions`` = CF-1.8, a
+    default ``title``, ``history`` (creation stamp before any given history) and the sphkit
+    version where it can be read."""
+    for key, value in attrs.items():
+        ds.setncattr(key, _attr_value(value))
+    ds.Conventions = "CF-1.8"
+    if "title" not in attrs:
+        ds.title = "sphkit SPH run"
+    stamp = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+    created = f"{stamp}: created by sphkit.io.netcdf.RunWriter"
+    ds.history = f"{created}\n{attrs['history']}" if "history" in attrs else created
+    try:
+        import sphkit
+
+        ds.sphkit_version = str(sphkit.__version__)
+    except Exception:  # noqa: BLE001 - version stamp is best effort
+        pass
+
+
+# -- checks of a frame's values (helpers of RunWriter.write_frame) -----------------------------
+
+
+def _check_frame_names(kind: str, given: Mapping, declared: tuple[str, ...]) -> None:
+    """ValueError unless the names ``given`` for a frame are exactly those ``declared``;
+    ``kind`` ('field', 'diagnostic') names them in the message."""
+    missing = [name for name in declared if name not in given]
+    extra = [name for name in given if name not in declared]
+    if missing or extra:
+        raise ValueError(f"{kind}s: missing {missing}, not declared {extra}")
+
+
+def _target_dtype(ds, declared: Mapping[str, np.dtype], kind: str, name: str, given: np.dtype) -> np.dtype:
+    """The dtype of variable ``name``: the existing variable's, else the one ``declared``, else
+    ``given``. Raises TypeError if ``given`` data cannot be stored in it without changing
+    kind (e.g. float data in an integer variable); ``kind`` ('field', 'diagnostic') names it
+    in the message."""
+    if name in ds.variables:
+        target = np.dtype(ds.variables[name].dtype)
+    else:
+        target = declared.get(name, given)
+    if not np.can_cast(given, target, casting="same_kind"):
+        raise TypeError(f"{kind} {name!r}: cannot store {given} data in a {target} variable")
+    return target
+
+
+def _field_array(ds, declared: Mapping[str, np.dtype], name: str, value: Any, n: int, dim: int) -> np.ndarray:
+    """``value`` of field ``name`` as the array to store: shape ``(n,)`` or ``(n, dim)`` (the
+    existing variable's, once created; else ValueError), bool as int8, cast to the target
+    dtype of :func:`_target_dtype`."""
+    arr = np.asarray(value)
+    if arr.dtype == np.bool_:
+        arr = arr.astype(np.int8)
+    if name in ds.variables:
+        expected = (n, dim) if ds.variables[name].ndim == 3 else (n,)
+        if arr.shape != expected:
+            raise ValueError(f"field {name!r}: expected shape {expected}, got {arr.shape}")
+    elif arr.shape not in ((n,), (n, dim)):
+        raise ValueError(
+            f"field {name!r}: expected shape {(n,)} or {(n, dim)}, got {arr.shape}"
+        )
+    return arr.astype(_target_dtype(ds, declared, "field", name, arr.dtype), copy=False)
+
+
+def _diagnostic_array(ds, declared: Mapping[str, np.dtype], name: str, value: Any) -> np.ndarray:
+    """``value`` of diagnostic ``name`` as the 0-d array to store: a number (else ValueError
+    for a non-scalar, TypeError for a non-number), bool as int8, cast to the target dtype of
+    :func:`_target_dtype`."""
+    arr = np.asarray(value)
+    if arr.shape != ():
+        raise ValueError(f"diagnostic {name!r}: expected a scalar, got shape {arr.shape}")
+    if arr.dtype == np.bool_:
+        arr = arr.astype(np.int8)
+    if arr.dtype.kind not in "iuf":
+        raise TypeError(f"diagnostic {name!r}: expected a number, got {value!r}")
+    return arr.astype(_target_dtype(ds, declared, "diagnostic", name, arr.dtype), copy=False)
+
+
+def _append_frame(ds, metadata: Mapping[str, tuple[str, str]], i: int, time,
+                  arrays: Mapping[str, np.ndarray], scalars: Mapping[str, np.ndarray]) -> None:
+    """Write frame ``i`` at ``time`` [s]: the checked field ``arrays`` and diagnostic
+    ``scalars`` (creating their variables on the first frame, with one frame per chunk for
+    fields and ``_TIME_CHUNK`` frames for diagnostics), then the time, then sync."""
+    n, dim = ds.dimensions["particle"].size, ds.dimensions["spatial"].size
+    for name, arr in arrays.items():
+        if name not in ds.variables:
+            dims, chunks = _field_dims(arr.ndim == 2, n, dim)
+            _create_variable(ds, metadata, name, arr.dtype, dims, chunks)
+        ds.variables[name][i] = arr
+    for name, value in scalars.items():
+        if name not in ds.variables:
+            _create_variable(ds, metadata, name, value.dtype, ("time",), (_TIME_CHUNK,))
+        ds.variables[name][i] = value
+    # Written last: a frame whose time is set is complete.
+    ds.variables["time"][i] = float(time)
+    ds.sync()
 
 
 def _label_spatial(ds: xr.Dataset) -> xr.Dataset:

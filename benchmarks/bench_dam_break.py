@@ -1,15 +1,16 @@
-"""Throughput of the 2-D dam break (issue: performance), optionally beside the C reference step.
+"""Throughput of the 2-D dam break, optionally beside the C reference step.
 
-Physics as the C reference (`reference/c-step/wcsph2d.c`): Wendland C2, h = 1.3 dx, dummy (DBC)
-walls with the ρ0 clamp, α = 0.1, Tait γ = 7, c0 = 10√(gH) = 44.3 m/s (eos.c0_factor chosen so),
-no corrector, fixed Δt = 0.25 h / (1.2 c0), symplectic integrator (2 rate evaluations per step).
+Physics as the C step from the project's shared reference material (its C source, passed with
+--c-step, is not in this repository): Wendland C2, h = 1.3 dx, dummy (DBC) walls with the ρ0
+clamp, α = 0.1, Tait γ = 7, c0 = 10√(gH) = 44.3 m/s (eos.c0_factor chosen so), no corrector,
+fixed Δt = 0.25 h / (1.2 c0), symplectic integrator (2 rate evaluations per step).
 
 A "particle force-evaluation" is one particle (fluid + wall) in one rate pass:
 N × rate evaluations / wall seconds of the stepping loop (start-up and compilation excluded,
 one output frame at the start and one at the end included).
 
     python benchmarks/bench_dam_break.py                       # sphkit only
-    python benchmarks/bench_dam_break.py --c-step PATH/wcsph2d.c  # also the C step, same run
+    python benchmarks/bench_dam_break.py --c-step PATH         # also the C step, same run (PATH: its C source)
     python benchmarks/bench_dam_break.py --sizes 70 --threads 2 --repeats 3 --breakdown
 
 Each measurement runs in a fresh subprocess (its own NUMBA_NUM_THREADS); medians of --repeats.

@@ -103,9 +103,9 @@ ARRAYS = {
     "p": "pressure (n,) [Pa]", "pr2": "p/ρ² (n,)", "mass": "mass (n,) [kg]", "tag": "tag (n,) int8",
     "tag_mode": "what the passes do with each tag (indexed by tag): 2 moves, 1 density only, 0 fixed",
 }
-#: parameters every pass may read: (1/h, support, h, σ/h^d) of the kernel, the EOS tuple,
-#: gravity (d,) [m s-2]
-PARAMS = {"kp": "kernel (1/h [m-1], support [m], h [m], σ/h^d)", "ep": "equation-of-state tuple (ρ0 first)",
+#: parameters every pass may read: the kernel's tuple, the EOS tuple, gravity (d,) [m s-2]
+PARAMS = {"kp": "kernel (1/h [m-1], support radius [m], σ/h^d [m-d], σ/h^(d+1) [m-(d+1)])",
+          "ep": "equation-of-state tuple (ρ0 first)",
           "g": "gravity vector (d,) [m s-2]"}
 #: callable in every snippet
 FUNCTIONS = {
@@ -278,5 +278,6 @@ def vocabulary_table() -> str:
         name = f"`{s.name}[k]`" if s.shape == "vector" else f"`{s.name}`"
         write = ", ".join(s.write) + (" (+=/−=)" if s.accumulate else "") if s.write else "—"
         read = "all rates points" if s.read[:len(RATES_POINTS)] == RATES_POINTS else ", ".join(s.read)
-        rows.append(f"| {name} | {s.shape} | {s.units} | {s.meaning} | {read} | {write} |")
+        meaning = s.meaning.replace("|", "\\|")  # a literal | inside a Markdown table cell
+        rows.append(f"| {name} | {s.shape} | {s.units} | {meaning} | {read} | {write} |")
     return "\n".join(rows)

@@ -13,14 +13,27 @@ def _fluid(ds):
     return ds.tag.values == FLUID
 
 
-def front_position(ds, band: float | None = None) -> np.ndarray:
-    """x [m] of the rightmost fluid particle on the floor (y < ``band``, default 3 dx), per frame."""
+def front_position(ds, band: float | None = None,
+                   y_band: tuple[float, float] | None = None) -> np.ndarray:
+    """x [m] of the rightmost fluid particle on the floor, per frame.
+
+    "On the floor": height (y in 2-D, z in 3-D: the last spatial axis) below ``band``
+    (default 3 dx). In 3-D, ``y_band`` = (y_lo, y_hi) [m] keeps only particles with
+    y_lo < y < y_hi (e.g. a band around mid-width of a channel); None = the whole breadth.
+    Lost particles are ignored; a frame without any particle in the band gives −inf.
+    """
     dx = float(ds.attrs["scale_dx"])
     band = 3.0 * dx if band is None else band
     fl = _fluid(ds)
     pos = ds.position.values[:, fl, :]
+    dim = pos.shape[-1]
     lost = ds.lost.values[:, fl].astype(bool)
-    x = np.where((pos[..., 1] < band) & ~lost, pos[..., 0], -np.inf)
+    sel = (pos[..., dim - 1] < band) & ~lost
+    if y_band is not None:
+        if dim != 3:
+            raise ValueError(f"y_band needs a 3-D run (y is the vertical axis in {dim}-D)")
+        sel &= (pos[..., 1] > y_band[0]) & (pos[..., 1] < y_band[1])
+    x = np.where(sel, pos[..., 0], -np.inf)
     return x.max(axis=1)
 
 
@@ -30,28 +43,38 @@ def interp_reference(T_ref, Z_ref, T):
 
 
 def hydrostatic_errors(ds, frame: int, depth: float, gravity: float = 9.81, rho0: float = 1000.0,
-                       margin_dx: float = 3.0, tank_width: float | None = None) -> dict:
-    """Pressure error (p − ρ0 g (H − y)) / (ρ0 g H) over fluid particles of one frame.
+                       margin_dx: float = 3.0, tank_width: float | None = None,
+                       tank_breadth: float | None = None) -> dict:
+    """Pressure error (p − ρ0 g (H − z)) / (ρ0 g H) over fluid particles of one frame, z the
+    height (y in 2-D, z in 3-D: the last spatial axis).
 
     ``interior``: particles more than ``margin_dx``·dx from the free surface and from the walls
-    (x = 0, x = tank_width, y = 0); ``below_surface``: every particle more than margin below the
-    surface. Returns L1 and L∞ of both, the maximum speed [m s-1] and the surface drift [m]
-    (the mean height of the top particle row relative to its initial height).
+    (x = 0, x = tank_width, the floor; in 3-D also y = 0 and y = tank_breadth);
+    ``below_surface``: every particle more than margin below the surface. Returns L1 and L∞ of
+    both, the maximum speed [m s-1] and the surface drift [m] (the mean height of the top
+    particle row relative to its initial height).
     """
     dx = float(ds.attrs["scale_dx"])
     fl = _fluid(ds)
     pos = ds.position.values[frame][fl]
+    dim = pos.shape[1]
+    if tank_breadth is not None and dim != 3:
+        raise ValueError(f"tank_breadth needs a 3-D run (got {dim}-D)")
     p = ds.pressure.values[frame][fl]
-    x, y = pos[:, 0], pos[:, 1]
-    err = (p - rho0 * gravity * (depth - y)) / (rho0 * gravity * depth)
+    x, z = pos[:, 0], pos[:, dim - 1]
+    err = (p - rho0 * gravity * (depth - z)) / (rho0 * gravity * depth)
     m = margin_dx * dx
-    below = y < depth - m
-    interior = below & (y > m) & (x > m)
+    below = z < depth - m
+    interior = below & (z > m) & (x > m)
     if tank_width is not None:
         interior &= x < tank_width - m
+    if dim == 3:
+        interior &= pos[:, 1] > m
+        if tank_breadth is not None:
+            interior &= pos[:, 1] < tank_breadth - m
     pos0 = ds.position.values[0][fl]
-    top0 = pos0[:, 1] > pos0[:, 1].max() - 0.5 * dx
-    drift = float(np.mean(pos[top0, 1]) - np.mean(pos0[top0, 1]))
+    top0 = pos0[:, dim - 1] > pos0[:, dim - 1].max() - 0.5 * dx
+    drift = float(np.mean(pos[top0, dim - 1]) - np.mean(pos0[top0, dim - 1]))
     vel = ds.velocity.values[frame][fl]
     return {
         "L1_interior": float(np.abs(err[interior]).mean()),

@@ -2,6 +2,7 @@
 
     python docs/figures/make_figures.py [--only dam_break,hydrostatic] [--out docs/figures]
     python docs/figures/make_figures.py --only paper_method [--paper-run P.nc --plain-run Q.nc]
+    python docs/figures/make_figures.py --only dam_break_3d,hydrostatic_3d   # ~4 min, one core
 
 Each case runs from its config in configs/ (the same settings as tests/validation) and writes
 a PNG plus a JSON of the plotted numbers beside it.
@@ -25,6 +26,7 @@ import sphkit  # noqa: E402
 from sphkit.analysis.metrics import front_position, hydrostatic_errors  # noqa: E402
 from sphkit.analysis.references import koshizuka_oka_front, martin_moyce_front  # noqa: E402
 from sphkit.config import load_config  # noqa: E402
+from sphkit.config.loading import validate_config  # noqa: E402
 from sphkit.engine import Simulation  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -158,8 +160,88 @@ def paper_method(outdir, tmp, paper_run=None, plain_run=None):
     (outdir / "dam_break_paper_method.json").write_text(json.dumps(numbers, indent=1))
 
 
-CASES = {"dam_break": dam_break, "hydrostatic": hydrostatic, "paper_method": paper_method}
-DEFAULT = ("dam_break", "hydrostatic")  # paper_method is slow: ask for it with --only
+def dam_break_3d(outdir, tmp):
+    """configs/dam_break_3d.yaml (column a × a × 2a across a 0.1 m channel, dx = 0.005 m) and
+    its 2-D twin (dam_break_2d, column [a, 2a], tank [Lx, Lz], every other section the same),
+    as tests/validation/test_3d.py runs them: front Z = x/a against T = t √(2g/a)."""
+    cfg3, ds3, s3 = run("configs/dam_break_3d.yaml", [], tmp)
+    data = cfg3.model_dump(mode="json")
+    c = cfg3.case
+    data["case"] = {"kind": "dam_break_2d", "dx": c.dx, "gravity": c.gravity,
+                    "column": [c.column[0], c.column[2]], "tank": [c.tank[0], c.tank[2]]}
+    data["output"]["path"] = str(Path(tmp) / "dam_break_3d_2d_twin.nc")
+    cfg2 = validate_config(data)
+    s2 = Simulation(cfg2).run(progress=False, log=lambda m: None)
+    ds2 = sphkit.open_run(cfg2.output.path)
+    a, dx, yc = c.column[0], c.dx, 0.5 * c.tank[1]
+    Ts = math.sqrt(2 * c.gravity / a)
+    curves = {
+        f"3-D, mid-width (|y − Ly/2| < dx), {s3['particles']} particles": (ds3, front_position(ds3, y_band=(yc - dx, yc + dx))),
+        "3-D, whole breadth": (ds3, front_position(ds3)),
+        f"2-D, same column and method, {s2['particles']} particles": (ds2, front_position(ds2)),
+    }
+    fig, ax = plt.subplots(figsize=(6, 4))
+    mm = martin_moyce_front()
+    ax.fill_between(mm[:, 0], mm[:, 1], 1.2 * mm[:, 1], color="0.85", label="Martin & Moyce … +20 %")
+    ax.plot(mm[:, 0], mm[:, 1], "ks", mfc="none", label="Martin & Moyce 1952 (exp., n² = 2)")
+    numbers = {"wall_s": {"3d": s3["wall_seconds"], "2d": s2["wall_seconds"]}}
+    for (label, (ds, x)), style in zip(curves.items(), ("C0-", "C0:", "C1--")):
+        T = ds.time.values * Ts
+        ax.plot(T, x / a, style, label=f"sphkit dx = {dx:g} m, {label}")
+        numbers[label] = {"T": T.round(3).tolist(), "Z": (x / a).round(4).tolist()}
+    for Tc in (1.0, 1.5, 2.0, 2.5):
+        ax.axvline(Tc, color="0.7", lw=0.5)
+    ax.set_xlabel("T = t √(2g/a)")
+    ax.set_ylabel("Z = x_front / a")
+    ax.set_xlim(0, 2.6)
+    ax.set_ylim(0.8, 3.8)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    ax.set_title(f"3-D dam break, column a × a × 2a (a = {a:g} m) across the channel: surge front")
+    ax.title.set_fontsize(9)
+    fig.tight_layout()
+    fig.savefig(outdir / "dam_break_3d_front.png", dpi=120)
+    (outdir / "dam_break_3d_front.json").write_text(json.dumps(numbers, indent=1))
+
+
+def hydrostatic_3d(outdir, tmp):
+    """configs/hydrostatic_tank_3d.yaml: pressure against depth at t = 20 √(H/g) and the
+    errors over time (as ``hydrostatic``, height z)."""
+    cfg, ds, summary = run("configs/hydrostatic_tank_3d.yaml", [], tmp)
+    H, g = cfg.case.depth, cfg.case.gravity
+    Lx, Ly, _ = cfg.case.tank
+    fl = ds.tag.values == 0
+    z = ds.position.values[-1][fl][:, 2]
+    p = ds.pressure.values[-1][fl]
+    fig, axs = plt.subplots(1, 2, figsize=(9, 4))
+    axs[0].plot(p / (1000 * g * H), z / H, ".", ms=2, label="sphkit particles, t = 20√(H/g)")
+    zz = np.linspace(0, H, 50)
+    axs[0].plot((H - zz) / H, zz / H, "k-", label="ρ0 g (H − z)")
+    axs[0].set_xlabel("p / (ρ0 g H)")
+    axs[0].set_ylabel("z / H")
+    axs[0].legend(fontsize=8)
+    errs = [hydrostatic_errors(ds, k, depth=H, gravity=g, tank_width=Lx, tank_breadth=Ly) for k in range(ds.time.size)]
+    t = ds.time.values / math.sqrt(H / g)
+    axs[1].semilogy(t, [e["Linf_interior"] for e in errs], label="L∞ interior")
+    axs[1].semilogy(t, [e["L1_interior"] for e in errs], label="L1 interior")
+    axs[1].semilogy(t, [e["Linf_below_surface"] for e in errs], label="L∞ all > 3dx below surface")
+    axs[1].set_xlabel("t / √(H/g)")
+    axs[1].set_ylabel("pressure error / (ρ0 g H)")
+    axs[1].set_ylim(1e-4, 1)  # t = 0 (exact hydrostatic start) is off the scale
+    axs[1].legend(fontsize=8)
+    axs[1].grid(alpha=0.3)
+    fig.suptitle(f"3-D hydrostatic tank {Lx:g} × {Ly:g} m, H = {H:g} m, dx = {cfg.case.dx:g} m, "
+                 f"{cfg.kernel.kind} h = {cfg.kernel.h_factor} dx, {cfg.boundary.kind} walls")
+    fig.tight_layout()
+    fig.savefig(outdir / "hydrostatic_tank_3d.png", dpi=120)
+    (outdir / "hydrostatic_tank_3d.json").write_text(json.dumps(
+        {"final": errs[-1], "wall_s": summary["wall_seconds"], "particles": summary["particles"],
+         "density_range": [float(ds.density_min.min()), float(ds.density_max.max())]}, indent=1))
+
+
+CASES = {"dam_break": dam_break, "hydrostatic": hydrostatic, "paper_method": paper_method,
+         "dam_break_3d": dam_break_3d, "hydrostatic_3d": hydrostatic_3d}
+DEFAULT = ("dam_break", "hydrostatic")  # paper_method and the 3-D cases are slow: ask with --only
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser()

@@ -156,6 +156,8 @@ class Simulation:
                 args.append(getattr(pa, name))
             elif name == "cell_start":
                 args.append(self.cells.cell_start)
+            elif name == "cell_nfluid":
+                args.append(self.cells.cell_nfluid)
             else:
                 args.append(params[name])
         func(*args)

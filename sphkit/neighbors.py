@@ -165,20 +165,35 @@ def counting_sort(keys, nkeys, perm, starts):
         fill[k] += 1
 
 
+@njit(parallel=True, **JIT)
+def count_fluid_per_cell(tag, cell_start, out):
+    """``out[c]`` = number of FLUID particles in cell c of a sorted cell list (so that a pass
+    can tell from 3^d counts, not from every candidate, whether a particle has fluid near)."""
+    for c in prange(out.shape[0]):
+        k = 0
+        for j in range(cell_start[c], cell_start[c + 1]):
+            k += 1 if tag[j] == FLUID else 0
+        out[c] = k
+
+
 class CellList:
-    """Builds the sorted cell list for a fixed grid; holds the work arrays between builds."""
+    """Builds the sorted cell list for a fixed grid; holds the work arrays between builds:
+    ``cell_start`` (first particle of each cell, length ncells + 2) and ``cell_nfluid``
+    (fluid particles per cell, the sentinel cell included)."""
 
     def __init__(self, grid: CellGrid, n: int):
         self.grid = grid
         self.keys = np.empty(n, dtype=np.int64)
         self.perm = np.empty(n, dtype=np.int64)
         self.cell_start = np.empty(grid.ncells + 2, dtype=np.int64)
+        self.cell_nfluid = np.zeros(grid.ncells + 1, dtype=np.int32)
 
     def build(self, particles) -> int:
         """Sort ``particles`` (a :class:`ParticleArrays` with ``pos``, ``tag``) by cell.
 
-        Afterwards ``particles.cell`` holds each particle's key and ``self.cell_start`` the
-        first index of each cell. Returns the number of particles newly marked lost.
+        Afterwards ``particles.cell`` holds each particle's key, ``self.cell_start`` the
+        first index of each cell and ``self.cell_nfluid`` its fluid count. Returns the number
+        of particles newly marked lost.
         """
         g = self.grid
         hi = g.hi
@@ -194,6 +209,7 @@ class CellList:
         else:
             particles.cell[:] = self.keys
         particles.permute(self.perm)
+        count_fluid_per_cell(particles.tag, self.cell_start, self.cell_nfluid)
         return lost
 
 

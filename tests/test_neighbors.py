@@ -492,3 +492,25 @@ def test_3d_grid_with_a_single_interior_cell():
     assert (grid.ncx, grid.ncy, grid.ncz) == (3, 3, 3) and grid.ncells == 27
     assert lost == 0 and np.all(pa.cell == 13)  # ((0+1)·3 + 0+1)·3 + 0+1
     assert cell_list_pairs(pa, cells, grid, r) == brute_force_pairs(pos, range(120), r)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_fluid_counts_per_cell_match_the_sorted_tags(dim):
+    """cell_nfluid[c] is the number of FLUID particles the sorted list holds in cell c (the
+    rates pass skips a wall particle's neighbour loop when its 3^d cells count 0)."""
+    from sphkit.neighbors import CellGrid, CellList
+
+    rng = np.random.default_rng(7)
+    n = 400
+    pos = rng.uniform(0.0, 1.0, (dim, n))
+    tags = rng.choice(np.array([FLUID, DUMMY, INACTIVE], dtype=np.int8), n)
+    pa = ParticleArrays(dim, n)
+    pa.add("pos", pos)
+    pa.add("tag", tags.copy())
+    pa.add("pid", np.arange(n))
+    grid = CellGrid.covering((0.0,) * dim, (1.0,) * dim, 0.13)
+    cells = CellList(grid, n)
+    cells.build(pa)
+    expect = np.bincount(pa.cell[pa.tag == FLUID], minlength=grid.ncells + 1)
+    np.testing.assert_array_equal(cells.cell_nfluid, expect)
+    assert cells.cell_nfluid.sum() == np.count_nonzero(tags == FLUID)

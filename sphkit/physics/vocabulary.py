@@ -102,6 +102,7 @@ ARRAYS = {
     "pos": "positions (d, n) [m]", "vel": "velocities (d, n) [m s-1]", "rho": "density (n,) [kg m-3]",
     "p": "pressure (n,) [Pa]", "pr2": "p/ρ² (n,)", "mass": "mass (n,) [kg]", "tag": "tag (n,) int8",
     "tag_mode": "what the passes do with each tag (indexed by tag): 2 moves, 1 density only, 0 fixed",
+    "cell_nfluid": "fluid particles per cell of the cell list (indexed by cell key)",
 }
 #: parameters every pass may read: the kernel's tuple, the EOS tuple, gravity (d,) [m s-2]
 PARAMS = {"kp": "kernel (1/h [m-1], support radius [m], σ/h^d [m-d], σ/h^(d+1) [m-(d+1)])",

@@ -71,8 +71,8 @@ PHASE_MEANING = {
 def base_args(dim: int) -> tuple[str, ...]:
     """Arguments of the rates pass every scene has; terms append theirs."""
     grid = ("ncx", "ncy") if dim == 3 else ("ncx",)
-    return ("pos", "vel", "rho", "p", "pr2", "mass", "tag", "tag_mode", "cell", "cell_start", *grid,
-            "kp", "ep", "g", "drho", "acc")
+    return ("pos", "vel", "rho", "p", "pr2", "mass", "tag", "tag_mode", "cell", "cell_start", "cell_nfluid",
+            *grid, "kp", "ep", "g", "drho", "acc")
 
 
 @dataclass(frozen=True)
@@ -347,6 +347,16 @@ def _fluid_source(terms: list[Term], dim: int) -> str:
     return _code_at(terms, "fluid_i", 12) + loops + _code_at(terms, "fluid_final", 12)
 
 
+def _fluid_count(dim: int) -> str:
+    """Source setting ``n_fluid``, the fluid particles in the 3^d cells around i's cell, from
+    the per-cell counts ``cell_nfluid`` (3 loads per row of cells, not one per candidate)."""
+    row = "n_fluid += cell_nfluid[base - 1] + cell_nfluid[base] + cell_nfluid[base + 1]"
+    if dim == 2:
+        return f"n_fluid = 0\nfor row in range(-1, 2):\n    base = (cy + row) * ncx + cx\n    {row}\n"
+    return ("n_fluid = 0\nfor layer in range(-1, 2):\n    for row in range(-1, 2):\n"
+            f"        base = ((cz + layer) * ncy + cy + row) * ncx + cx\n        {row}\n")
+
+
 def _wall_source(wall_tags: list[str], dim: int) -> str:
     """The ``elif`` branch of the rates pass for continuity-evolved wall particles: Dρ/Dt from
     fluid neighbours only; '' if no tag is continuity-evolved."""
@@ -360,9 +370,8 @@ def _wall_source(wall_tags: list[str], dim: int) -> str:
         """, dim)
     return f'''        elif tag_mode[tag_i] == {MODE_CONTINUITY}:
             # continuity-evolved wall particle: continuity from fluid neighbours only; most
-            # wall particles have no fluid candidate, and a count of tags is cheaper than the sum
-            n_fluid = 0
-{_indent(candidates("n_fluid += 1 if tag[j] == FLUID else 0", dim, distances=False), 12)}            if n_fluid > 0:
+            # wall particles have no fluid in the cells around them, which the per-cell counts tell
+{_indent(_fluid_count(dim), 12)}            if n_fluid > 0:
 {_indent(wall_pair, 16)}'''
 
 

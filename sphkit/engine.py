@@ -133,6 +133,7 @@ class Simulation:
         # warm-up: the first call of each jitted function loads it from numba's cache or compiles it
         self.evaluate()
         self.evaluations = 0
+        self._warm_updates()
         self.startup_seconds = _time.perf_counter() - t0
 
     # ----------------------------------------------------------------- physics calls
@@ -147,6 +148,24 @@ class Simulation:
         self._post = [(getattr(self.passes, x.func), x.args) for x in ps.extra_passes if x.phase == "post_rates"]
         self._periodic = [(getattr(self.passes, x.func), x.args, x.every) for x in ps.extra_passes
                           if x.phase == "filters"]
+
+    def _warm_updates(self) -> None:
+        """Load (or compile) the integrator's generated updates now, not in the first step:
+        each is called once on one-particle copies of its arrays (numba compiles by type)."""
+        pa = self.particles
+        for spec in self.plan.pass_source.extra_passes:
+            if spec.phase != "integrate":
+                continue
+            args = []
+            for name in spec.args:
+                if name in pa:
+                    a = getattr(pa, name)
+                    args.append(np.zeros(a.shape[:-1] + (1,), dtype=a.dtype))
+                elif name == "dt":
+                    args.append(0.0)
+                else:
+                    args.append(getattr(self, name))
+            getattr(self.passes, spec.func)(*args)
 
     def _call(self, func, names) -> None:
         pa, params = self.particles, self.params

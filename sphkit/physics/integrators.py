@@ -79,7 +79,8 @@ def symplectic_correct(pos, vel, rho, pos0, vel0, rho0, acc, drho, tag, tag_mode
                 rho[i] = max(rn, tag_floor[tag[i]])
 """
 
-_UPDATE_ARGS = ("pos", "vel", "rho", "pos0", "vel0", "rho00", "acc", "drho", "tag", "tag_mode")
+#: arguments of every update: particle arrays, the tag tables, the step dt [s] (or ½dt)
+_UPDATE_ARGS = ("pos", "vel", "rho", "pos0", "vel0", "rho00", "acc", "drho", "tag", "tag_mode", "dt", "tag_floor")
 
 
 def _update(sim, func, dt):

@@ -1,8 +1,8 @@
 """Smoke test of every registered kind of every slot through the compiled passes.
 
-Issue text: "A smoke test runs a short scene for every registered kind of every slot (so
-wendland_c4, quintic_spline and a plugin's kinds go through the compiled passes, not only
-wendland_c2), in 2-D and 3-D where the kind supports it."
+Every registered kind of every slot runs a short scene through the compiled passes (so
+wendland_c4, quintic_spline and a plugin's kinds are compiled and run, not only
+wendland_c2), in 2-D and 3-D where the kind supports it.
 
 The kinds come from :func:`sphkit.registry.default_registry` (built-ins and installed
 entry-point plugins such as sphkit-lucy), for every slot of the registry (the config slots

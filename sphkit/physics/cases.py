@@ -174,8 +174,8 @@ def sphkit_add_components(registry):
 class JetImpact2D(Case):
     """A 2-D water slab hitting a flat rigid floor at speed U (water-hammer impact).
 
-    Issue text: "a 2D water slab (30 mm × 15 mm) moving at 18 m/s onto a flat wall,
-    dx = 0.75 mm (the annular-cavity conditions, Kulasegaram et al. 2002), c0 = 180 m/s".
+    Defaults: a 30 mm × 15 mm slab at 18 m/s onto a flat wall, dx = 0.75 mm, c0 = 180 m/s (the
+    annular-cavity conditions, Kulasegaram et al. 2002).
     The slab [width, height] [m] starts ``gap``·dx above the floor face y = 0, centred in an
     open tank [width, height] [m] whose walls come from the boundary model, with the uniform
     velocity (0, −U). The acoustic (water-hammer) pressure at first contact is ρ0 c0 U

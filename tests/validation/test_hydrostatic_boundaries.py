@@ -40,7 +40,7 @@ MODELS = {
     "coupled_dynamic_continuity": "{kind: coupled_dynamic, dummy_fields: continuity}",
     "coupled_dynamic_interpolate": "{kind: coupled_dynamic, dummy_fields: interpolate}",
 }
-#: models held to the issue's 3 % interior L∞
+#: models held to a 3 % interior L∞ bound
 ASSERTED = ("dummy_adami", "coupled_dynamic_continuity", "coupled_dynamic_interpolate")
 #: models also run with KGC
 KGC_MODELS = ("dummy_continuity", *ASSERTED)

@@ -22,7 +22,6 @@ Extra passes are ordered by their :data:`PHASES`.
 
 from __future__ import annotations
 
-import ast
 import os
 import textwrap
 from dataclasses import dataclass, field
@@ -254,14 +253,9 @@ def _fluid_loop(terms: list[Term], spaces: int, dim: int, with_i_code: bool = Tr
 def pass_arrays(spec: PassSpec) -> tuple[set[str], set[str]]:
     """(arguments the pass reads, arguments it assigns) from its source: an argument that is
     subscript-assigned anywhere in the source is written, every other one read."""
-    tree = ast.parse(textwrap.dedent(spec.source))
-    written = set()
-    for node in ast.walk(tree):
-        targets = node.targets if isinstance(node, ast.Assign) else (
-            [node.target] if isinstance(node, (ast.AugAssign, ast.AnnAssign)) else [])
-        for t in targets:
-            if isinstance(t, ast.Subscript) and isinstance(t.value, ast.Name):
-                written.add(t.value.id)
+    from sphkit.physics.vocabulary import _names
+
+    written = _names(spec.source)[2]
     args = set(spec.args)
     return args - written, args & written
 

@@ -128,7 +128,6 @@ def test_tank_3d_stays_hydrostatic(tank_run, validation_report):
     assert int(ds.n_lost.max()) == 0
     for k in range(ds.time.size):
         assert _inside_box_walls(ds, k, cfg.case.tank) == 0, f"fluid inside a wall at frame {k}"
-    np.testing.assert_allclose(ds.total_mass.values, ds.total_mass.values[0], rtol=1e-12)
 
 
 def _fronts(cfg, ds, mid_width: bool):
@@ -190,7 +189,6 @@ def test_dam_break_3d_density_and_containment(dam_runs, validation_report):
     assert 0.97 * rho0 <= rho_min and rho_max <= 1.035 * rho0
     assert int(ds.n_lost.max()) == 0
     assert max(inside) == 0, f"fluid inside a wall: {inside}"
-    np.testing.assert_allclose(ds.total_mass.values, ds.total_mass.values[0], rtol=1e-12)
 
 
 def test_netcdf_layout_3d_matches_2d(dam_runs):

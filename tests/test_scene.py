@@ -80,9 +80,10 @@ def test_two_wall_models_run_and_hold_the_fluid(tmp_path):
     x, y = pos[:, 0], pos[:, 1]
     assert not np.any((x > 0.4) & (x < 0.6) & (y > 0.1) & (y < 0.2))
     assert y.min() > 0.0
-    # measured 0.0049 m/s and ρ within [1000.2, 1004.9] kg/m3 to t = 0.5 s
-    assert float(ds.max_speed.max()) < 0.05
-    assert 990.0 < float(ds.density_min.min()) and float(ds.density_max.max()) < 1010.0
+    # measured to t = 0.5 s: max speed 0.0049 m/s, ρ within [1000.2, 1004.9] kg/m3 (the
+    # hydrostatic floor density is 1004.8)
+    assert float(ds.max_speed.max()) < 0.015
+    assert 999.0 < float(ds.density_min.min()) and float(ds.density_max.max()) < 1007.0
     # per frame: the current tag of each particle; per body: names
     assert ds.state.dims == ("time", "particle") and ds.state.dtype == np.int8
     assert ds.body.attrs["flag_meanings"] == "water tank block"

@@ -106,6 +106,8 @@ def test_one_model_for_all_walls_is_the_short_form():
     ([WATER, {**BLOCK, "boundary": {"kind": "dummy", "layers": 0}}], ["bodies[1] (block).boundary.layers"]),
     ([WATER, {**TANK, "name": "water"}], ["names ['water'] are used more than once"]),
     ([TANK], ["no fluid body"]),
+    ([{**WATER, "lo": [0.0, 0.0, 0.0]}, TANK], ["bodies[0] (water)", "lo has 3 components and size 2"]),
+    ([WATER, {**TANK, "size": [1.0]}], ["bodies[1] (tank)", "2 or 3 components"]),
     ([WATER, {**TANK, "size": [1.0, 0.6, 0.6]}], ["different dimensions"]),
 ])
 def test_bad_bodies_are_named(bodies, words):

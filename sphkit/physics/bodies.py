@@ -14,7 +14,7 @@ from __future__ import annotations
 from typing import Annotated, Any, ClassVar, Literal
 
 import numpy as np
-from pydantic import Field, field_validator
+from pydantic import Field, model_validator
 
 from sphkit.config.base import Component
 from sphkit.geometry.lattice import box_walls, fill_box, fill_rectangle, tank_walls
@@ -34,9 +34,21 @@ class Body(Component):
     def label(self) -> str:
         return self.name or self.kind
 
+    @model_validator(mode="after")
+    def _dimensions(self):
+        # bodies given by a lower corner and/or an extent: 2 or 3 components, the same number
+        lo, size = getattr(self, "lo", None), getattr(self, "size", None)
+        for key, v in (("lo", lo), ("size", size)):
+            if v is not None and len(v) not in (2, 3):
+                raise ValueError(f"{key} must have 2 or 3 components (the dimension), got {len(v)}")
+        if lo is not None and size is not None and len(lo) != len(size):
+            raise ValueError(f"lo has {len(lo)} components and size {len(size)}: give both in 2-D or both in 3-D")
+        return self
+
     @property
     def dim(self) -> int:
-        raise NotImplementedError
+        """2 or 3: the number of components of the body's extent."""
+        return len(self.size)
 
 
 class FluidBody(Body):
@@ -70,12 +82,6 @@ class WallBody(Body):
         return np.zeros(points.shape[1], dtype=bool)
 
 
-def _check_dim(values, name):
-    if len(values) not in (2, 3):
-        raise ValueError(f"{name} must have 2 or 3 components (the dimension), got {len(values)}")
-    return values
-
-
 class FluidBlock(FluidBody):
     """Fluid filling the box [lo, lo + size] (2-D rectangle or 3-D box) on the lattice."""
 
@@ -83,18 +89,7 @@ class FluidBlock(FluidBody):
     lo: tuple[float, ...] = Field(description="lower corner [m] (2 or 3 components)")
     size: tuple[Positive, ...] = Field(description="extent [m] along each axis")
 
-    @field_validator("lo", "size")
-    @classmethod
-    def _dims(cls, v, info):
-        return _check_dim(v, info.field_name)
-
-    @property
-    def dim(self):
-        return len(self.size)
-
     def sites(self, dx):
-        if len(self.lo) != len(self.size):
-            raise ValueError(f"body {self.label()!r}: lo has {len(self.lo)} components, size {len(self.size)}")
         if self.dim == 2:
             return fill_rectangle(self.lo[0], self.lo[1], self.size[0], self.size[1], dx)
         return fill_box(self.lo, self.size, dx)
@@ -106,15 +101,6 @@ class Tank(WallBody):
 
     kind: Literal["tank"] = "tank"
     size: tuple[Positive, ...] = Field(description="inner [width, height] (2-D) or [length, breadth, height] (3-D) [m]")
-
-    @field_validator("size")
-    @classmethod
-    def _dims(cls, v, info):
-        return _check_dim(v, info.field_name)
-
-    @property
-    def dim(self):
-        return len(self.size)
 
     def particles(self, layers):
         if self.dim == 2:
@@ -130,10 +116,6 @@ class SolidBlock(WallBody):
     kind: Literal["solid_block"] = "solid_block"
     lo: tuple[float, float] = Field(description="lower corner [m]")
     size: tuple[Positive, Positive] = Field(description="extent [m]")
-
-    @property
-    def dim(self):
-        return 2
 
     def particles(self, layers):
         xs, ys, which = [], [], []

@@ -31,8 +31,7 @@ from typing import Annotated, Literal
 
 import numpy as np
 import shapely
-from pydantic import AfterValidator, BaseModel, Field, TypeAdapter, ValidationError, ValidationInfo
-from pydantic import field_validator, model_validator
+from pydantic import AfterValidator, BaseModel, Field, ValidationError, ValidationInfo, model_validator
 
 from sphkit.config.base import Section
 
@@ -180,8 +179,6 @@ Geometry = Annotated[
 ]
 Union.model_rebuild()
 Difference.model_rebuild()
-
-_ADAPTER = TypeAdapter(Geometry)
 
 
 class _Root(Section):

@@ -28,6 +28,10 @@ from sphkit.scheduler import build_plan, initial_particles, tag_arrays
 #: between). It costs (1.02)² − 1 ≈ 4 % more candidate pairs and saves a build and a
 #: reordering of every array per step (benchmarks/RESULTS.md).
 NEIGHBOUR_SKIN = 0.02
+#: x slabs per cell in 3-D (:class:`sphkit.neighbors.CellGrid`): the passes then take from each
+#: row of cells only the slabs within reach, about half the candidates of 27 whole cells
+#: (measurements in benchmarks/RESULTS.md)
+X_SLABS_3D = 4
 
 
 class RunAborted(RuntimeError):
@@ -107,7 +111,8 @@ class Simulation:
         geo = self.plan.geometry
         self.n_fluid = int(geo.fluid.shape[1])
         self.n_total = self.particles.n
-        self.grid = CellGrid.covering(geo.domain_lo, geo.domain_hi, s.support_radius, skin=NEIGHBOUR_SKIN)
+        self.grid = CellGrid.covering(geo.domain_lo, geo.domain_hi, s.support_radius, skin=NEIGHBOUR_SKIN,
+                                      sub=X_SLABS_3D if s.dim == 3 else 1)
         self.cells = CellList(self.grid, self.n_total)
         self._reuse_limit = 0.5 * self.grid.slack(s.support_radius)
         self._moved_since_build = math.inf
@@ -119,6 +124,8 @@ class Simulation:
         self.params = {"kp": kernel.params(s.h, s.dim), "ep": comps["eos"].params(s.c0),
                        "g": tuple(float(x) for x in s.gravity), "ncx": self.grid.ncx, "ncy": self.grid.ncy,
                        "tag_mode": self.tag_mode, **self.plan.params}
+        if s.dim == 3:
+            self.params["cell_grid"] = self.grid.window_params(s.support_radius)
         self._bind_passes()
         self._term_diagnostics = {k: v for t in self.plan.terms for k, v in t.diagnostics.items()}
         self._term_fields = {k: v for t in self.plan.terms for k, v in t.fields.items()}
@@ -175,8 +182,8 @@ class Simulation:
                 args.append(getattr(pa, name))
             elif name == "cell_start":
                 args.append(self.cells.cell_start)
-            elif name == "cell_nfluid":
-                args.append(self.cells.cell_nfluid)
+            elif name == "fluid_start":
+                args.append(self.cells.fluid_start)
             else:
                 args.append(params[name])
         func(*args)

@@ -2,9 +2,16 @@
 
 The grid has cells no smaller than the kernel support and one ghost layer on every side, so
 that the 3×3 (2-D) or 3×3×3 (3-D) block around any interior cell exists and no bounds test is
-needed. Cells are numbered x fastest, then y, then z, so each row of 3 neighbouring cells
-along x is one contiguous index range once the particles are sorted by cell: a pass visits
-3 such rows in 2-D and 9 in 3-D.
+needed. Cells are numbered x fastest, then y, then z, so each row of neighbouring cells along
+x is one contiguous index range once the particles are sorted by cell: a pass visits 3 such
+rows in 2-D and 9 in 3-D.
+
+In 3-D the cells may be split along x into ``sub`` slabs (``CellGrid.sub``; x keys count
+slabs). A pass then takes from each of its 9 rows only the slabs within reach of particle i:
+for the row whose (y, z) cross-section lies at distance e from (y_i, z_i) the x-window is
+|x − x_i| < √(R² − e²), and rows with e ≥ R are skipped. With 4 slabs a fluid particle of
+the 3-D dam break has about half the candidates of the 27 whole cells (469 → about 250, for
+78 neighbours), and each row stays one contiguous index range.
 
 Keys, with (cx, cy, cz) the interior cell indices counted from 0 and (ncx, ncy, ncz) the cell
 counts including the ghost layers:
@@ -43,22 +50,39 @@ class CellGrid:
 
     lo: tuple[float, ...]
     cell_size: float
-    ncx: int  # including the two ghost columns
+    ncx: int  # including the two ghost columns (counting x slabs when sub > 1)
     ncy: int
     ncz: int = 1  # 1 in 2-D; nz + 2 in 3-D
+    sub: int = 1  # x slabs per cell (3-D only); a slab is cell_size / sub wide
 
     @classmethod
-    def covering(cls, lo, hi, support_radius: float, skin: float = 0.0) -> "CellGrid":
+    def covering(cls, lo, hi, support_radius: float, skin: float = 0.0, sub: int = 1) -> "CellGrid":
         """The grid of cells ≥ ``support_radius`` × (1 + ``skin``) × (1 + ``ROUNDING_MARGIN``)
-        [m] covering the box ``lo``–``hi`` [m] (2- or 3-tuples; the dimension is len(lo))."""
+        [m] covering the box ``lo``–``hi`` [m] (2- or 3-tuples; the dimension is len(lo)),
+        each split into ``sub`` slabs along x (3-D only)."""
         d = len(lo)
         if d not in (2, 3) or len(hi) != d:
             raise ValueError(f"CellGrid.covering: lo {tuple(lo)} and hi {tuple(hi)} must both be 2- or 3-tuples")
+        if sub < 1 or (sub > 1 and d != 3):
+            raise ValueError(f"CellGrid.covering: sub = {sub}; allowed: 1, or an integer ≥ 1 in 3-D")
         side = support_radius * (1.0 + skin) * (1.0 + ROUNDING_MARGIN)
         n = [max(1, int(math.ceil((hi[a] - lo[a]) / side))) for a in range(d)]
         size = max(*((hi[a] - lo[a]) / n[a] for a in range(d)), side)
         ncz = n[2] + 2 if d == 3 else 1
-        return cls(tuple(float(v) for v in lo), float(size), n[0] + 2, n[1] + 2, ncz)
+        return cls(tuple(float(v) for v in lo), float(size), n[0] * sub + 2, n[1] + 2, ncz, sub)
+
+    @property
+    def slab(self) -> float:
+        """Width [m] of a cell's x slab (cell_size / sub)."""
+        return self.cell_size / self.sub
+
+    def window_params(self, support_radius: float) -> np.ndarray:
+        """The float parameters of the 3-D row windows (argument ``cell_grid`` of the passes):
+        lo (3) [m], cell side [m], 1/slab [m-1], the half slack [m] by which a particle may
+        have moved since the build (:meth:`slack`) and the slabs per cell."""
+        if self.dim != 3:
+            raise ValueError("window_params: the row windows are 3-D only")
+        return np.array([*self.lo, self.cell_size, 1.0 / self.slab, 0.5 * self.slack(support_radius), self.sub])
 
     @property
     def dim(self) -> int:
@@ -80,7 +104,8 @@ class CellGrid:
     def hi(self) -> tuple[float, ...]:
         """Upper corner [m] of the interior (a d-tuple); the interior is [lo, hi)."""
         counts = (self.ncx, self.ncy, self.ncz)
-        return tuple(self.lo[a] + (counts[a] - 2) * self.cell_size for a in range(self.dim))
+        sizes = (self.slab, self.cell_size, self.cell_size)
+        return tuple(self.lo[a] + (counts[a] - 2) * sizes[a] for a in range(self.dim))
 
 
 @njit(parallel=True, **JIT)
@@ -115,9 +140,10 @@ def assign_cells(pos, tag, lo0, lo1, hi0, hi1, inv_size, ncx, ncy, keys):
 
 
 @njit(parallel=True, **JIT)
-def assign_cells_3d(pos, tag, lo0, lo1, lo2, hi0, hi1, hi2, inv_size, ncx, ncy, ncz, keys):
-    """3-D :func:`assign_cells`: key ((cz+1)·ncy + cy+1)·ncx + cx+1 of every particle; a fluid
-    particle outside the interior [lo, hi) becomes LOST.
+def assign_cells_3d(pos, tag, lo0, lo1, lo2, hi0, hi1, hi2, inv_slab, inv_size, ncx, ncy, ncz, keys):
+    """3-D :func:`assign_cells`: key ((cz+1)·ncy + cy+1)·ncx + cx+1 of every particle, cx
+    counting x slabs (width 1/``inv_slab``); a fluid particle outside the interior [lo, hi)
+    becomes LOST.
 
     LOST and INACTIVE particles get the sentinel key ncx*ncy*ncz (sorted after every cell).
     Returns the number of particles newly marked lost.
@@ -136,7 +162,7 @@ def assign_cells_3d(pos, tag, lo0, lo1, lo2, hi0, hi1, hi2, inv_size, ncx, ncy, 
         # compare coordinates, not scaled offsets (which can round onto the edge);
         # NaN compares false, so a NaN position is also outside
         if x >= lo0 and x < hi0 and y >= lo1 and y < hi1 and z >= lo2 and z < hi2:
-            cx = min(int((x - lo0) * inv_size), ncx - 3)
+            cx = min(int((x - lo0) * inv_slab), ncx - 3)
             cy = min(int((y - lo1) * inv_size), ncy - 3)
             cz = min(int((z - lo2) * inv_size), ncz - 3)
             keys[i] = ((cz + 1) * ncy + cy + 1) * ncx + cx + 1
@@ -167,32 +193,37 @@ def counting_sort(keys, nkeys, perm, starts):
 
 @njit(parallel=True, **JIT)
 def count_fluid_per_cell(tag, cell_start, out):
-    """``out[c]`` = number of FLUID particles in cell c of a sorted cell list (so that a pass
-    can tell from 3^d counts, not from every candidate, whether a particle has fluid near)."""
-    for c in prange(out.shape[0]):
+    """``out[c]`` = number of FLUID particles in cells before c of a sorted cell list (an
+    exclusive prefix sum, length ncells + 2 like ``cell_start``): cells a..b hold
+    out[b + 1] − out[a] fluid particles, so a pass tells from two loads per row of cells, not
+    from every candidate, whether a particle has fluid near."""
+    out[0] = 0
+    for c in prange(out.shape[0] - 1):
         k = 0
         for j in range(cell_start[c], cell_start[c + 1]):
             k += 1 if tag[j] == FLUID else 0
-        out[c] = k
+        out[c + 1] = k
+    for c in range(out.shape[0] - 1):
+        out[c + 1] += out[c]
 
 
 class CellList:
     """Builds the sorted cell list for a fixed grid; holds the work arrays between builds:
-    ``cell_start`` (first particle of each cell, length ncells + 2) and ``cell_nfluid``
-    (fluid particles per cell, the sentinel cell included)."""
+    ``cell_start`` (first particle of each cell, length ncells + 2) and ``fluid_start``
+    (fluid particles before each cell, the same length)."""
 
     def __init__(self, grid: CellGrid, n: int):
         self.grid = grid
         self.keys = np.empty(n, dtype=np.int64)
         self.perm = np.empty(n, dtype=np.int64)
         self.cell_start = np.empty(grid.ncells + 2, dtype=np.int64)
-        self.cell_nfluid = np.zeros(grid.ncells + 1, dtype=np.int32)
+        self.fluid_start = np.zeros(grid.ncells + 2, dtype=np.int64)
 
     def build(self, particles) -> int:
         """Sort ``particles`` (a :class:`ParticleArrays` with ``pos``, ``tag``) by cell.
 
         Afterwards ``particles.cell`` holds each particle's key, ``self.cell_start`` the
-        first index of each cell and ``self.cell_nfluid`` its fluid count. Returns the number
+        first index of each cell and ``self.fluid_start`` the fluid count before it. Returns the number
         of particles newly marked lost.
         """
         g = self.grid
@@ -202,14 +233,14 @@ class CellList:
                                 1.0 / g.cell_size, g.ncx, g.ncy, self.keys)
         else:
             lost = assign_cells_3d(particles.pos, particles.tag, g.lo[0], g.lo[1], g.lo[2], hi[0], hi[1], hi[2],
-                                   1.0 / g.cell_size, g.ncx, g.ncy, g.ncz, self.keys)
+                                   1.0 / g.slab, 1.0 / g.cell_size, g.ncx, g.ncy, g.ncz, self.keys)
         counting_sort(self.keys, g.ncells, self.perm, self.cell_start)
         if "cell" not in particles:
             particles.add("cell", self.keys.copy())
         else:
             particles.cell[:] = self.keys
         particles.permute(self.perm)
-        count_fluid_per_cell(particles.tag, self.cell_start, self.cell_nfluid)
+        count_fluid_per_cell(particles.tag, self.cell_start, self.fluid_start)
         return lost
 
 
@@ -243,10 +274,11 @@ def neighbour_pairs(pos, cell, cell_start, ncx, radius):
 
 
 @njit(**JIT)
-def neighbour_pairs_3d(pos, cell, cell_start, ncx, ncy, radius):
+def neighbour_pairs_3d(pos, cell, cell_start, ncx, ncy, radius, sub=1):
     """3-D :func:`neighbour_pairs`: all ordered pairs (i, j), i ≠ j, closer than ``radius``
-    [m], from a built 3-D cell list, visiting the 9 rows (dz, dy ∈ {−1, 0, 1}) of 3 contiguous
-    cells around each particle's cell (the loop structure of the 3-D passes)."""
+    [m], from a built 3-D cell list of ``sub`` x slabs per cell, visiting the 9 rows (dz, dy ∈
+    {−1, 0, 1}) of 2·sub + 1 contiguous slabs around each particle's slab (the passes narrow
+    these rows further, see the module docstring)."""
     n = pos.shape[1]
     r2max = radius * radius
     out_i = []
@@ -262,8 +294,8 @@ def neighbour_pairs_3d(pos, cell, cell_start, ncx, ncy, radius):
         cy = row - cz * ncy
         for dz in range(-1, 2):
             for dy in range(-1, 2):
-                base = ((cz + dz) * ncy + cy + dy) * ncx + cx
-                for j in range(cell_start[base - 1], cell_start[base + 2]):
+                row_start = ((cz + dz) * ncy + cy + dy) * ncx
+                for j in range(cell_start[row_start + max(cx - sub, 0)], cell_start[row_start + min(cx + sub, ncx - 1) + 1]):
                     if j == i:
                         continue
                     dx = pos[0, i] - pos[0, j]

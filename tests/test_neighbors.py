@@ -51,7 +51,7 @@ def brute_force_pairs(pos, ids, r) -> set[tuple[int, int]]:
 
 def cell_list_pairs(pa, cells, grid, r) -> set[tuple[int, int]]:
     if grid.dim == 3:
-        i, j = neighbour_pairs_3d(pa.pos, pa.cell, cells.cell_start, grid.ncx, grid.ncy, r)
+        i, j = neighbour_pairs_3d(pa.pos, pa.cell, cells.cell_start, grid.ncx, grid.ncy, r, grid.sub)
     else:
         i, j = neighbour_pairs(pa.pos, pa.cell, cells.cell_start, grid.ncx, r)
     pid = pa.pid
@@ -60,8 +60,8 @@ def cell_list_pairs(pa, cells, grid, r) -> set[tuple[int, int]]:
     return set(pairs)
 
 
-def build(pos, lo, hi, r, tag=None):
-    grid = CellGrid.covering(lo, hi, r)
+def build(pos, lo, hi, r, tag=None, sub=1):
+    grid = CellGrid.covering(lo, hi, r, sub=sub)
     pa = make_particles(pos, tag)
     cells = CellList(grid, pa.n)
     lost = cells.build(pa)
@@ -94,9 +94,9 @@ def check_sorted_state(pa, cells, grid, pos0, tag_after):
     # every included particle's key is the cell its position lies in (interior only)
     inc = pa.cell != sentinel
     counts = (grid.ncx, grid.ncy, grid.ncz)
-    s = grid.cell_size
-    tol = 1e-9 * s
+    tol = 1e-9 * grid.cell_size
     for a, c in enumerate(key_to_cell(pa.cell[inc], grid)):
+        s = grid.slab if a == 0 else grid.cell_size
         assert np.all((c >= 1) & (c <= counts[a] - 2)), f"key outside the interior along axis {a}"
         x = pa.pos[a, inc]
         assert np.all(x >= grid.lo[a] + (c - 1) * s - tol) and np.all(x <= grid.lo[a] + c * s + tol)
@@ -187,9 +187,9 @@ def scenes(draw, dim=2):
     return lo, hi, r, np.array(cs, dtype=np.float64)
 
 
-def _cell_list_equals_brute_force(scene):
+def _cell_list_equals_brute_force(scene, sub=1):
     lo, hi, r, pos = scene
-    grid, pa, cells, lost = build(pos, lo, hi, r)
+    grid, pa, cells, lost = build(pos, lo, hi, r, sub=sub)
     n = pos.shape[1]
     tag_after = pa.tag[np.argsort(pa.pid)]
     kept = set(np.nonzero(tag_after != LOST)[0].tolist())
@@ -217,6 +217,21 @@ def test_cell_list_equals_brute_force(scene):
 @given(scenes(dim=3))
 def test_cell_list_3d_equals_brute_force(scene):
     _cell_list_equals_brute_force(scene)
+
+
+@settings(deadline=None, max_examples=80, suppress_health_check=[HealthCheck.too_slow])
+@given(scenes(dim=3), st.integers(2, 6))
+def test_cell_list_3d_with_x_slabs_equals_brute_force(scene, sub):
+    """Cells split into ``sub`` x slabs (keys count slabs): the same pairs as brute force."""
+    _cell_list_equals_brute_force(scene, sub)
+
+
+def test_x_slabs_only_in_3d():
+    with pytest.raises(ValueError, match="sub = 2"):
+        CellGrid.covering((0.0, 0.0), (1.0, 1.0), 0.25, sub=2)
+    g = CellGrid.covering((0.0, 0.0, 0.0), (1.0, 0.5, 0.75), 0.25, sub=4)
+    assert (g.ncx, g.ncy, g.ncz) == (4 * 4 + 2, 4, 5) and g.slab == g.cell_size / 4
+    assert g.hi == pytest.approx((1.0, 0.5, 0.75))
 
 
 def _rebuild_after_moving_particles(scene, rnd):
@@ -496,8 +511,8 @@ def test_3d_grid_with_a_single_interior_cell():
 
 @pytest.mark.parametrize("dim", [2, 3])
 def test_fluid_counts_per_cell_match_the_sorted_tags(dim):
-    """cell_nfluid[c] is the number of FLUID particles the sorted list holds in cell c (the
-    rates pass skips a wall particle's neighbour loop when its 3^d cells count 0)."""
+    """fluid_start[c] is the number of FLUID particles the sorted list holds in the cells
+    before c (the rates pass skips a wall particle's neighbour loop when its 3^d cells count 0)."""
     from sphkit.neighbors import CellGrid, CellList
 
     rng = np.random.default_rng(7)
@@ -511,6 +526,6 @@ def test_fluid_counts_per_cell_match_the_sorted_tags(dim):
     grid = CellGrid.covering((0.0,) * dim, (1.0,) * dim, 0.13)
     cells = CellList(grid, n)
     cells.build(pa)
-    expect = np.bincount(pa.cell[pa.tag == FLUID], minlength=grid.ncells + 1)
-    np.testing.assert_array_equal(cells.cell_nfluid, expect)
-    assert cells.cell_nfluid.sum() == np.count_nonzero(tags == FLUID)
+    per_cell = np.bincount(pa.cell[pa.tag == FLUID], minlength=grid.ncells + 1)
+    np.testing.assert_array_equal(cells.fluid_start, np.concatenate([[0], np.cumsum(per_cell)]))
+    assert cells.fluid_start[-1] == np.count_nonzero(tags == FLUID)

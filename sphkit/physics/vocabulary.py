@@ -102,7 +102,7 @@ ARRAYS = {
     "pos": "positions (d, n) [m]", "vel": "velocities (d, n) [m s-1]", "rho": "density (n,) [kg m-3]",
     "p": "pressure (n,) [Pa]", "pr2": "p/ρ² (n,)", "mass": "mass (n,) [kg]", "tag": "tag (n,) int8",
     "tag_mode": "what the passes do with each tag (indexed by tag): 2 moves, 1 density only, 0 fixed",
-    "cell_nfluid": "fluid particles per cell of the cell list (indexed by cell key)",
+    "fluid_start": "fluid particles in the cells before each cell key (cells a..b hold fluid_start[b + 1] − fluid_start[a])",
 }
 #: parameters every pass may read: the kernel's tuple, the EOS tuple, gravity (d,) [m s-2]
 PARAMS = {"kp": "kernel (1/h [m-1], support radius [m], σ/h^d [m-d], σ/h^(d+1) [m-(d+1)])",
@@ -121,7 +121,8 @@ _BUILTINS = {"min", "max", "abs", "float", "int", "bool", "range", "len", "sum",
              "False", "None", "dims", "dim", FREE_INDEX}
 #: locals of the pass templates themselves: no snippet may assign them
 TEMPLATE_LOCALS = {"n", "c", "cx", "cy", "cz", "cxy", "ncxy", "base", "row", "layer", "sentinel", "rs2",
-                   "dw_norm", "n_near", "n_fluid", "mf", "pi", "rad2"}
+                   "dw_norm", "n_near", "n_fluid", "mf", "pi", "rad2", "ja", "jb", "q", "win", "win2", "zl", "ez",
+                   "yl", "ey", "w2", "w", "row_start", "slabs"}
 
 
 class TermError(ValueError):

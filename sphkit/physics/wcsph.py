@@ -40,12 +40,12 @@ _FLAGS = {f.strip() for f in _FASTMATH.split(",") if f.strip()} - {"nnan", "ninf
 JIT_FLAGS = ("parallel=True, cache=True, error_model='numpy', fastmath="
              + (repr(sorted(_FLAGS)).replace("[", "{").replace("]", "}") if _FLAGS else "False"))
 
-#: The neighbour index range of one row of 3 cells. Unsigned bounds: numba cannot prove a
+#: The neighbour index range of one row of cells, keys ja to jb. Unsigned bounds: numba cannot prove a
 #: signed j ≥ 0 and guards every a[j] against negative (wrap-around) indices, which kept the
 #: pair loop from vectorising; with uint64 bounds the rates pass ran 1.57× faster (11.4 →
 #: 7.3 ms, 43k particles, 1 thread, benchmarks/RESULTS.md). Pair code must not mix j with
 #: signed integers in arithmetic (int64 ⊕ uint64 is float64 in numba); indexing is fine.
-J_RANGE = "range(np.uint64(cell_start[base - 1]), np.uint64(cell_start[base + 2]))"
+J_RANGE = "range(np.uint64(cell_start[ja]), np.uint64(cell_start[jb + 1]))"
 
 #: the tag modes the integrators and the rates pass act on (array ``tag_mode`` indexed by tag)
 MODE_FIXED = 0  #: neither moved nor integrated (e.g. a repulsive row, Adami walls)
@@ -69,8 +69,8 @@ PHASE_MEANING = {
 
 def base_args(dim: int) -> tuple[str, ...]:
     """Arguments of the rates pass every scene has; terms append theirs."""
-    grid = ("ncx", "ncy") if dim == 3 else ("ncx",)
-    return ("pos", "vel", "rho", "p", "pr2", "mass", "tag", "tag_mode", "cell", "cell_start", "cell_nfluid",
+    grid = ("ncx", "ncy", "cell_grid") if dim == 3 else ("ncx",)
+    return ("pos", "vel", "rho", "p", "pr2", "mass", "tag", "tag_mode", "cell", "cell_start", "fluid_start",
             *grid, "kp", "ep", "g", "drho", "acc")
 
 
@@ -167,23 +167,46 @@ def cell_of_i(dim: int) -> str:
     return "ncxy = ncx * ncy\ncz = c // ncxy\ncxy = c - cz * ncxy\ncy = cxy // ncx\ncx = cxy - cy * ncx\n"
 
 
-def candidates(body: str, dim: int, distances: bool = True) -> str:
-    """Source, at indentation 0, of the loop over the candidates j of particle i (the 3^d
-    cells around i's cell, a row of three contiguous cells at a time) with ``body`` inside;
-    with ``distances`` it first sets x_ij[k] (x_i − x_j) and r2."""
+def candidates(body: str, dim: int, distances: bool = True, radius: str = "kp[1]") -> str:
+    """Source, at indentation 0, of the loop over the candidates j of particle i with
+    ``body`` inside; with ``distances`` it first sets x_ij[k] (x_i − x_j) and r2.
+
+    2-D: the 3 rows of 3 contiguous cells around i's cell. 3-D: of the 9 rows of cells
+    around i's cell, those whose (y, z) cross-section comes within R = ``radius`` + half the
+    cell slack of (y_i, z_i), and in each only the x slabs within √(R² − e²) of x_i, e being
+    that distance (see :mod:`sphkit.neighbors`). R covers a pair that is within ``radius``
+    now and whose j has moved up to half the slack since the build.
+    """
     inner = "x_ij[k] = x_i[k] - pos[k, j]\nr2 = dot(x_ij, x_ij)\n" if distances else ""
     inner += textwrap.dedent(body).strip("\n")
-    loop = f"for j in {J_RANGE}:\n" + textwrap.indent(inner, "    ") + "\n"
+    return row_ranges(dim, f"for j in {J_RANGE}:\n" + textwrap.indent(inner, "    ") + "\n", radius)
+
+
+def row_ranges(dim: int, code: str, radius: str = "kp[1]") -> str:
+    """Source, at indentation 0, of ``code`` run for every row of candidate cells of particle
+    i (see :func:`candidates`), with the row's first and last cell keys in ``ja``, ``jb``."""
     if dim == 2:
-        return ("for row in range(-1, 2):\n    base = (cy + row) * ncx + cx\n"
-                + textwrap.indent(loop, "    "))
-    return ("for layer in range(-1, 2):\n    for row in range(-1, 2):\n"
-            "        base = ((cz + layer) * ncy + cy + row) * ncx + cx\n" + textwrap.indent(loop, "        "))
+        return ("for row in range(-1, 2):\n    base = (cy + row) * ncx + cx\n    ja = base - 1\n    jb = base + 1\n"
+                + textwrap.indent(code, "    "))
+    return (f"win = ({radius} + cell_grid[5]) * (1.0 + 1e-9)\nwin2 = win * win\n"
+            "for layer in range(-1, 2):\n"
+            "    zl = cell_grid[2] + (cz - 1 + layer) * cell_grid[3]\n"
+            "    ez = max(zl - x_i[2], x_i[2] - zl - cell_grid[3], 0.0)\n"
+            "    for row in range(-1, 2):\n"
+            "        yl = cell_grid[1] + (cy - 1 + row) * cell_grid[3]\n"
+            "        ey = max(yl - x_i[1], x_i[1] - yl - cell_grid[3], 0.0)\n"
+            "        w2 = win2 - ey * ey - ez * ez\n"
+            "        if w2 > 0.0:\n"
+            "            w = sqrt(w2)\n"
+            "            row_start = ((cz + layer) * ncy + cy + row) * ncx\n"
+            "            ja = row_start + max(int((x_i[0] - w - cell_grid[0]) * cell_grid[4]) + 1, 0)\n"
+            "            jb = row_start + min(int((x_i[0] + w - cell_grid[0]) * cell_grid[4]) + 1, ncx - 1)\n"
+            + textwrap.indent(code, "            "))
 
 
 def grid_args(dim: int) -> tuple[str, ...]:
     """The cell-grid arguments of a neighbour pass: cell, cell_start and the grid widths."""
-    return ("cell", "cell_start", "ncx", "ncy") if dim == 3 else ("cell", "cell_start", "ncx")
+    return ("cell", "cell_start", "ncx", "ncy", "cell_grid") if dim == 3 else ("cell", "cell_start", "ncx")
 
 
 def neighbour_pass(func: str, args: tuple[str, ...], i_setup: str, pair: str, i_final: str,
@@ -215,7 +238,7 @@ def {func}({", ".join(args)}):
         if c == sentinel or not ({i_filter}):
             continue
         x_i[k] = pos[k, i]
-{_indent(i_setup, 8)}{_indent(cell_of_i(dim), 8)}{_indent(candidates(body, dim), 8)}{_indent(i_final, 8)}'''
+{_indent(i_setup, 8)}{_indent(cell_of_i(dim), 8)}{_indent(candidates(body, dim, radius=radius), 8)}{_indent(i_final, 8)}'''
 
 
 def _code_at(terms: list[Term], point: str, spaces: int) -> str:
@@ -342,13 +365,15 @@ def _fluid_source(terms: list[Term], dim: int) -> str:
 
 
 def _fluid_count(dim: int) -> str:
-    """Source setting ``n_fluid``, the fluid particles in the 3^d cells around i's cell, from
-    the per-cell counts ``cell_nfluid`` (3 loads per row of cells, not one per candidate)."""
-    row = "n_fluid += cell_nfluid[base - 1] + cell_nfluid[base] + cell_nfluid[base + 1]"
+    """Source setting ``n_fluid``, the fluid particles in the 3^d cells around i's cell
+    (whole rows, no narrowing), from the prefix counts ``fluid_start`` (two loads per row)."""
     if dim == 2:
+        row = "n_fluid += fluid_start[base + 2] - fluid_start[base - 1]"
         return f"n_fluid = 0\nfor row in range(-1, 2):\n    base = (cy + row) * ncx + cx\n    {row}\n"
-    return ("n_fluid = 0\nfor layer in range(-1, 2):\n    for row in range(-1, 2):\n"
-            f"        base = ((cz + layer) * ncy + cy + row) * ncx + cx\n        {row}\n")
+    row = ("n_fluid += fluid_start[row_start + min(cx + slabs, ncx - 1) + 1]"
+           " - fluid_start[row_start + max(cx - slabs, 0)]")
+    return ("n_fluid = 0\nslabs = int(cell_grid[6])\nfor layer in range(-1, 2):\n    for row in range(-1, 2):\n"
+            f"        row_start = ((cz + layer) * ncy + cy + row) * ncx\n        {row}\n")
 
 
 def _wall_source(wall_tags: list[str], dim: int) -> str:

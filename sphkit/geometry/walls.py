@@ -413,7 +413,8 @@ def _lattice_bands(fluid, ks, dx, origin):
     band = np.full(pts.shape[1], -1)
     rest = np.flatnonzero(~shapely.contains_xy(fluid, pts[0], pts[1]))
     for k in range(nband):
-        # a hair inside the offset, so that a site exactly k dx behind the face is in band k
+        # a hair short of the offset, so that a site exactly (k + 1) dx behind the face falls
+        # in band k + 1 whatever the round-off of the buffer
         grown = _grow(fluid, (k + 1 - _TOL) * dx)
         shapely.prepare(grown)
         hit = shapely.contains_xy(grown, pts[0, rest], pts[1, rest])

@@ -35,7 +35,8 @@ def cmd_run(args) -> int:
     print(
         f"done: {summary['steps']} steps to t = {summary['t_end']:.6g} s in {summary['wall_seconds']:.2f} s; "
         f"{summary['force_evaluations_per_second'] / 1e6:.2f} M particle force-evaluations/s; "
-        f"{summary['frames']} frames, {summary['n_lost']} lost; output {summary['output']}",
+        f"{summary['frames']} frames, {summary['n_lost']} lost; output {summary['output']}"
+        + (f"; ended by run.until: {summary['until']}" if summary.get("until") else ""),
         file=sys.stderr,
     )
     if args.json:

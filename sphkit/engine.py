@@ -127,7 +127,11 @@ class Simulation:
         if s.dim == 3:
             self.params["cell_grid"] = self.grid.window_params(s.support_radius)
         self._bind_passes()
+        #: run-time state of the scene's particle sources (inlets), by body name
+        self.sources = {b.label(): b.runtime(self) for b in getattr(self.plan, "sources", [])}
         self._term_diagnostics = {k: v for t in self.plan.terms for k, v in t.diagnostics.items()}
+        self._until = self._until_conditions()
+        self.stopped_by = None  # the 'until' condition that ended the run, if one did
         self._term_fields = {k: v for t in self.plan.terms for k, v in t.fields.items()}
         for name in ("pos0", "vel0"):
             self.particles.zeros(name, vector=True)
@@ -239,6 +243,25 @@ class Simulation:
         self.output.write_frame(self, self.stats(), dt)
         self.pm.hook.sphkit_frame_written(run=self, frame_index=self.output.writer.n_frames - 1, time=self.t)
 
+    # ----------------------------------------------------------------- stop conditions
+    def _until_conditions(self) -> list[tuple[str, float]]:
+        """(diagnostic, value) pairs of ``run.until``; ``fill_fraction`` expands to every cavity's."""
+        out = []
+        known = sorted(self._term_diagnostics)
+        for key, value in self.config.run.until.items():
+            names = [k for k in known if k.startswith("fill_fraction_")] if key == "fill_fraction" else [key]
+            if not names or any(n not in self._term_diagnostics for n in names):
+                raise ValueError(f"run.until.{key}: not a per-frame diagnostic of this scene; allowed: "
+                                 f"{(['fill_fraction'] if any(k.startswith('fill_fraction_') for k in known) else []) + known}")
+            out += [(n, float(value)) for n in names]
+        return out
+
+    def _until_reached(self) -> str | None:
+        values = {name: self._term_diagnostics[name][2](self) for name, _ in self._until}
+        if all(values[name] >= target for name, target in self._until):
+            return ", ".join(f"{name} = {values[name]:.4g} ≥ {target:g}" for name, target in self._until)
+        return None
+
     # ----------------------------------------------------------------- guards
     def check(self, st: Stats) -> str | None:
         """The reason to stop, or None."""
@@ -283,8 +306,19 @@ class Simulation:
                     self.t += dt
                     self.step_count += 1
                     self.after_step()
+                    try:
+                        for source in self.sources.values():
+                            source.after_step(self)
+                    except RuntimeError as exc:
+                        reason = str(exc)
                     st = self.stats()
-                    reason = self.check(st)
+                    reason = reason or self.check(st)
+                    if self._until and not reason and self.step_count % self.config.run.until_every == 0:
+                        reached = self._until_reached()
+                        if reached:
+                            self.stopped_by = reached
+                            self.write_frame(dt)
+                            break
                     self.pm.hook.sphkit_step_done(run=self, step=self.step_count, time=self.t, dt=dt)
                     if reason:
                         break
@@ -311,6 +345,7 @@ class Simulation:
             "n_lost": st.n_lost,
             "output": str(self.output_path),
             "stopped": reason,
+            "until": self.stopped_by,
         }
         self.pm.hook.sphkit_run_end(run=self, summary=summary)
         if reason:

@@ -30,6 +30,8 @@ BUILTIN_PLUGINS = (
     "sphkit.physics.integrators",
     "sphkit.physics.cases",
     "sphkit.physics.bodies",
+    "sphkit.physics.cavity",
+    "sphkit.physics.inlet",
 )
 
 

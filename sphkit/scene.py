@@ -72,6 +72,11 @@ def validate_bodies(items, registry=None) -> list:
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
         raise ValueError(f"bodies: names {dup} are used more than once; give each body its own 'name'")
+    for i, body in enumerate(out):
+        try:
+            body.link(out)
+        except ValueError as e:
+            raise ValueError(f"bodies[{i}] ({body.label()}).{e}") from None
     return out
 
 
@@ -96,14 +101,9 @@ def resolve_boundary(spec: dict, registry=None, label: str = "body"):
 
 
 def bounding_box(bodies, dx: float):
-    """(lo, hi) [m] of the bodies' extents (lo/size or a tank's inner box)."""
-    los, his = [], []
-    for b in bodies:
-        lo = getattr(b, "lo", None)
-        lo = tuple(lo) if lo is not None else (0.0,) * b.dim
-        his.append(tuple(x + s for x, s in zip(lo, b.size)))
-        los.append(lo)
-    return tuple(np.min(los, axis=0)), tuple(np.max(his, axis=0))
+    """(lo, hi) [m] of the bodies' extents (:meth:`~sphkit.physics.bodies.Body.bounds`)."""
+    los, his = zip(*(b.bounds() for b in bodies))
+    return tuple(float(v) for v in np.min(los, axis=0)), tuple(float(v) for v in np.max(his, axis=0))
 
 
 # ----------------------------------------------------------------------------- instances
@@ -160,24 +160,29 @@ def wall_instances(bodies, default_model, table: TagTable, support: float, dx: f
     return out
 
 
-def assemble(case, instances: list[WallInstance], support: float, dx: float, table: TagTable):
+def assemble(case, instances: list[WallInstance], support: float, dx: float, table: TagTable,
+             t_end: float = 0.0):
     """The scene's particles (:class:`~sphkit.physics.cases.CaseGeometry`): fluid sites of the
     fluid bodies (less those inside a wall body's solid), then each wall body's particles from
-    its model's layers, with the instance's tags."""
+    its model's layers, with the instance's tags (less those in a source's buffer band), then
+    each source's buffer (tag INLET) and its pool of inactive particles, sized for a run to
+    ``t_end`` [s]."""
+    from sphkit.particles import INACTIVE, INLET
+
     from sphkit.physics.cases import CaseGeometry
 
     bodies = case.bodies()
     dim = case.dim
     fluid_parts, fluid_vel, fluid_body = [], [], []
-    wall_parts, wall_tags, wall_body, layers_all = [], [], [], []
+    wall_parts, wall_tags, wall_body, wall_volume, layers_all = [], [], [], [], []
     names = [b.label() for b in bodies]
     walls = [b for b in bodies if b.role == "wall"]
     for idx, body in enumerate(bodies):
         if body.role == "fluid":
-            pts = body.sites(dx)
+            pts = body.sites_in_scene(dx, lambda wall: next(i.layers for i in instances if wall in i.bodies))
             keep = np.ones(pts.shape[1], dtype=bool)
             for w in walls:
-                keep &= ~w.inside(pts)
+                keep &= ~w.inside(pts, dx)
             pts = pts[:, keep]
             fluid_parts.append(pts)
             v = np.zeros_like(pts)
@@ -185,14 +190,35 @@ def assemble(case, instances: list[WallInstance], support: float, dx: float, tab
                 v[:] = np.asarray(body.velocity, dtype=np.float64)[:, None]
             fluid_vel.append(v)
             fluid_body.append(np.full(pts.shape[1], idx, dtype=np.int16))
+    sources = [b for b in bodies if b.role == "source"]
+    for k, pts in enumerate(fluid_parts):
+        keep = np.ones(pts.shape[1], dtype=bool)
+        for src in sources:
+            keep &= ~src.clears(pts, support, dx)
+        fluid_parts[k], fluid_vel[k], fluid_body[k] = pts[:, keep], fluid_vel[k][:, keep], fluid_body[k][keep]
     for inst in instances:
         layers_all += inst.layers
         for body in inst.bodies:
-            pts, tags = body.particles(inst.layers)
-            tags = np.asarray(tags, dtype=np.int8)
-            wall_parts.append(pts)
-            wall_tags.append(tags)
-            wall_body.append(np.full(pts.shape[1], names.index(body.label()), dtype=np.int16))
+            out = body.particles(inst.layers, dx)
+            pts, tags = out[0], np.asarray(out[1], dtype=np.int8)
+            vol = np.asarray(out[2], dtype=np.float64) if len(out) > 2 else np.full(pts.shape[1], dx ** dim)
+            if vol.shape != (pts.shape[1],) or not np.all(np.isfinite(vol) & (vol > 0)):
+                raise ValueError(f"body {body.label()!r}: wall particle volumes must be {pts.shape[1]} finite "
+                                 f"values > 0, got shape {vol.shape}")
+            keep = np.ones(pts.shape[1], dtype=bool)
+            for src in sources:
+                keep &= ~src.clears(pts, support, dx)
+            wall_parts.append(pts[:, keep])
+            wall_tags.append(tags[keep])
+            wall_volume.append(vol[keep])
+            wall_body.append(np.full(int(keep.sum()), names.index(body.label()), dtype=np.int16))
+    for src in sources:
+        buffer = src.buffer_sites(support, dx)
+        pool = src.capacity(support, dx, t_end)
+        wall_parts.append(np.hstack([buffer, np.repeat(buffer[:, :1], pool, axis=1)]))
+        wall_tags.append(np.concatenate([np.full(buffer.shape[1], INLET, np.int8), np.full(pool, INACTIVE, np.int8)]))
+        wall_volume.append(np.full(buffer.shape[1] + pool, src.spacing(dx) * dx))
+        wall_body.append(np.full(buffer.shape[1] + pool, names.index(src.label()), dtype=np.int16))
     fluid = np.hstack(fluid_parts) if fluid_parts else np.zeros((dim, 0))
     wall_pos = np.hstack(wall_parts) if wall_parts else np.zeros((dim, 0))
     lo, hi = case.domain(_margin(layers_all, dx))
@@ -203,7 +229,8 @@ def assemble(case, instances: list[WallInstance], support: float, dx: float, tab
         fluid_velocity=np.hstack(fluid_vel) if any(b.velocity is not None for b in bodies if b.role == "fluid")
         else None,
         body=np.concatenate(fluid_body + wall_body) if n else np.zeros(0, np.int16),
-        body_names=tuple(names), volume=np.full(n, dx ** dim))
+        body_names=tuple(names),
+        volume=np.concatenate([np.full(fluid.shape[1], dx ** dim), *wall_volume]))
 
 
 def assemble_single(case, wall_layers):
@@ -276,6 +303,7 @@ def namespace_terms(terms, suffix: str, tag_names: dict[str, str]):
             diagnostics={k + suffix: v for k, v in t.diagnostics.items()},
             fields={k + suffix: (names.get(v[0], v[0]), *v[1:]) for k, v in t.fields.items()},
             continuity_tags=tuple(tag_names.get(x, x) for x in t.continuity_tags),
+            prescribed_tags=tuple(tag_names.get(x, x) for x in t.prescribed_tags),
             pair_near_tags=tuple(tag_names.get(x, x) for x in t.pair_near_tags),
         ))
     return out

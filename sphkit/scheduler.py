@@ -14,9 +14,9 @@ import numpy as np
 
 from sphkit.codegen import load_generated
 from sphkit.config.model import SLOTS
-from sphkit.particles import FLUID, TAG_NAMES, TagTable
+from sphkit.particles import FLUID, INACTIVE, INLET, TAG_NAMES, TagTable
 from sphkit.scene import assemble, namespace_terms, wall_instances
-from sphkit.physics.wcsph import MODE_CONTINUITY, MODE_FIXED, MODE_MOVES
+from sphkit.physics.wcsph import MODE_CONTINUITY, MODE_FIXED, MODE_MOVES, MODE_PRESCRIBED
 
 
 @dataclass(frozen=True)
@@ -78,14 +78,21 @@ class Plan:
             f"mass = {s.mass:g} kg" + (f"/m^{3 - s.dim}" if s.dim < 3 else ""),
             f"  rho0 = {s.rho0:g} kg/m3, c0 = {s.c0:g} m/s, g = {list(s.gravity)} m/s2, "
             f"nu_equiv = {s.nu:.3g} m2/s, first dt = {s.dt0:.3g} s",
-            f"  particles: {g.fluid.shape[1]} fluid, {g.walls.shape[1]} wall "
-            f"({s.wall_layers} layers)",
+            f"  particles: {g.fluid.shape[1]} fluid, {int(np.isin(g.wall_tags, (INLET, INACTIVE), invert=True).sum())} "
+            f"wall ({s.wall_layers} layers), {int((g.wall_tags == INLET).sum())} inlet buffer, "
+            f"{int((g.wall_tags == INACTIVE).sum())} inflow pool",
             "bodies:",
         ]
         counts = np.bincount(g.body, minlength=len(g.body_names)) if g.body is not None else []
+        sources = {b.label(): b for b in getattr(self, "sources", [])}
+        nf = g.fluid.shape[1]
         for idx, name in enumerate(g.body_names):
             model = next((w.label for w in getattr(self, "instances", []) if any(b.label() == name for b in w.bodies)),
                          "fluid")
+            if name in sources:
+                mine = g.body[nf:] == idx
+                model = (f"inlet: {int((mine & (g.wall_tags == INLET)).sum())} buffer + "
+                         f"{int((mine & (g.wall_tags == INACTIVE)).sum())} pool, U = {sources[name].speed:g} m/s")
             lines.append(f"  {name:<15} {int(counts[idx]):>9} particles  {model}")
         lines += [
             "step plan:",
@@ -120,8 +127,15 @@ def build_plan(config) -> Plan:
         c0=c0, gravity=g, nu=nu, wall_layers=layers, depth=case.reference_depth(),
         dt0=integ.time_step(h, c0, 0.0, math.hypot(*g), nu), tags=table,
     )
-    geometry = assemble(case, instances, support, dx, table)
+    geometry = assemble(case, instances, support, dx, table, t_end=integ.t_end)
+    sources = [b for b in case.bodies() if b.role == "source"]
+    if sources and dim != 2:
+        raise ValueError(f"bodies: sources {[b.label() for b in sources]} (inlets) are 2-D only; this scene is {dim}-D")
     terms = []
+    for body in case.bodies():
+        for t in body.wcsph_terms(scales):
+            t.component = f"body={body.label()}"
+            terms.append(t)
     for slot in SLOTS:
         if slot == "boundary":
             for w in instances:
@@ -152,9 +166,12 @@ def build_plan(config) -> Plan:
         stages.append(("integrate", "wall clamp", f"wall density kept ≥ ρ0 after each update ({'; '.join(clamped)})"))
     stages += [("filters", ps.name, f"after every {ps.every} steps (fresh neighbour build + pressure): {ps.description}")
                for ps in pass_source.extra_passes if ps.phase == "filters"]
+    stages += [("sources", src.label(), f"after every step: buffer particles past the gate become fluid, the pool "
+                f"refills the buffer; U = {src.speed:g} m/s") for src in sources]
     stages.append(("output", "output", f"netCDF frame every {config.output.every:g} s"))
     plan = Plan(comps, scales, geometry, pass_source, stages, terms)
     plan.instances = instances
+    plan.sources = sources
     return plan
 
 
@@ -167,6 +184,8 @@ def tag_modes(terms, table) -> dict[int, int]:
     for t in terms:
         for name in t.continuity_tags:
             modes[table.values[name]] = MODE_CONTINUITY
+        for name in t.prescribed_tags:
+            modes[table.values[name]] = MODE_PRESCRIBED
     return modes
 
 

@@ -165,16 +165,30 @@ def _base_case(dim: int):
 
 def _body_settings(kind: str, dim: int, registry) -> dict:
     """A body of ``kind`` for the tank scene of ``dim``: its required fields derived from the
-    tank (a wall body's ``lo``/``size``: a block on the lattice, 0.2 of the tank's length and
-    breadth and 0.25 H high, its lower corner at 0.4 of them and 0.25 H above the floor)."""
+    tank (a wall body's ``lo``/``size``: a block on the lattice, 0.2 of the
+    tank's length and breadth and 0.25 H high, its lower corner at 0.4 of them and 0.25 H above
+    the floor; a wall body's 2-D ``geometry`` (a cavity: the fluid inside it stays) from L/6 to
+    5L/6 and from H/3 to the surface H, clear of the tank's walls by more than its own wall
+    layers; a fluid body's ``geometry``: a block of the block's width in the air, 0.2 H high,
+    from 1.07 H; a source's gate ``a``–``b``: across the top of that block, pointing down, at
+    the tank's expected speed)."""
     cls = registry.get(BODY_SLOT, kind)
     tank, depth, dx = BASE_CASE[dim]["tank"], BASE_CASE[dim]["depth"], BASE_CASE[dim]["dx"]
     on_lattice = lambda x: round(x / dx) * dx  # noqa: E731
-    derived = {"lo": [*(on_lattice(0.4 * L) for L in tank[:-1]), on_lattice(0.25 * depth)],
-               "size": [*(on_lattice(0.2 * L) for L in tank[:-1]), on_lattice(0.25 * depth)]}
+    lo = [*(on_lattice(0.4 * L) for L in tank[:-1]), on_lattice(0.25 * depth)]
+    size = [*(on_lattice(0.2 * L) for L in tank[:-1]), on_lattice(0.25 * depth)]
+    air_lo, air_hi = [lo[0], on_lattice(1.07 * depth)], [lo[0] + size[0], on_lattice(1.27 * depth)]
+    role = cls.role
+    derived = {"lo": lo, "size": size,
+               "geometry": ({"kind": "rectangle", "lo": air_lo, "hi": air_hi} if role == "fluid" else
+                            {"kind": "rectangle", "lo": [on_lattice(tank[0] / 6), on_lattice(depth / 3)],
+                             "hi": [on_lattice(5 * tank[0] / 6), depth]}),
+               "a": air_hi, "b": [air_lo[0], air_hi[1]], "direction": [0.0, -1.0],
+               "speed": _base_case(dim).expected_speed()}
+    needed = {"fluid": {"geometry"}, "source": {"direction"}}.get(role, set())
     out = {"kind": kind, "name": f"probe_{kind}"}
     for name, field in cls.model_fields.items():
-        if field.is_required():
+        if field.is_required() or (name in needed and name in derived):
             assert name in derived, f"body kind {kind!r}: no rule derives its required field {name!r}"
             out[name] = derived[name]
     return out
@@ -311,9 +325,15 @@ def interior_balance(sim) -> tuple[float, int]:
     for axis, length in enumerate(tank[:-1]):
         inside &= (x[axis] >= R) & (x[axis] <= length - R)
     for body in sim.config.case.bodies():
-        if getattr(body, "role", "") == "wall" and body.kind != "tank":
-            lo, size = np.array(body.lo) - R, np.array(body.size) + 2 * R  # the solid widened by R
-            inside &= ~((x >= lo[:, None]) & (x <= (lo + size)[:, None])).all(axis=0)
+        if getattr(body, "role", "") == "wall" and hasattr(body, "outline"):  # a region's walls
+            import shapely
+
+            region = body.outline(s.dx).region
+            inside &= shapely.distance(region.boundary, shapely.points(np.ascontiguousarray(x[:2].T))) >= R
+        elif getattr(body, "role", "") == "wall" and body.kind != "tank":
+            lo, hi = (np.array(v, dtype=float) for v in body.bounds())
+            lo, hi = lo - R, hi + R  # the body's extent widened by R
+            inside &= ~((x >= lo[:, None]) & (x <= hi[:, None])).all(axis=0)
     g = math.hypot(*s.gravity)
     return float(a[-1, inside].mean() / g) if inside.any() else math.nan, int(inside.sum())
 

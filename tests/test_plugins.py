@@ -32,6 +32,11 @@ BUILTINS = {
     "viscosity": ({"artificial", "none"}, "sphkit.physics.viscosity"),
     "integrator": ({"predictor_corrector", "symplectic"}, "sphkit.physics.integrators"),
 }
+#: built-in modules that add kinds to a slot another module also fills: module → (slot, kinds)
+MORE_BUILTINS = {
+    "sphkit.physics.cavity": ("body", {"cavity", "fluid_region"}),
+    "sphkit.physics.inlet": ("body", {"inlet"}),
+}
 
 
 class ProbeKernel(Kernel):
@@ -93,7 +98,15 @@ def test_builtin_plugins_are_registered_under_their_module_names(builtin_pm):
         plugin = builtin_pm.get_plugin(name)
         assert plugin is not None, name
         assert plugin.__name__ == name
-    assert {p for _, (_, p) in BUILTINS.items()} == set(BUILTIN_PLUGINS)
+    assert {p for _, (_, p) in BUILTINS.items()} | set(MORE_BUILTINS) == set(BUILTIN_PLUGINS)
+
+
+@pytest.mark.parametrize("module", list(MORE_BUILTINS))
+def test_more_builtin_modules_add_their_kinds(builtin_registry, module):
+    slot, kinds = MORE_BUILTINS[module]
+    for kind in kinds:
+        cls = builtin_registry.get(slot, kind)
+        assert cls.slot == slot and cls.kind_name() == kind and cls.__module__ == module
 
 
 @pytest.mark.parametrize("slot", list(BUILTINS))

@@ -161,6 +161,6 @@ def test_a_model_registers_its_own_tag():
     (inst,) = wall_instances([Tank(name="t", size=(1.0, 1.0))], Spring(), table, 0.05, DX)
     value = table.values["SPRING"]
     assert value >= 6 and inst.layers[0].tag == value and "SPRING" in table.names_not_in_sums()
-    pts, tags = Tank(name="t", size=(1.0, 1.0)).particles(inst.layers)
+    pts, tags = Tank(name="t", size=(1.0, 1.0)).particles(inst.layers, 0.1)
     assert set(np.unique(tags)) == {value}
     assert f"SPRING = {value}" in table.constants_source()

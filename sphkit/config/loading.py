@@ -40,6 +40,7 @@ def read_yaml(path: str | Path, _seen: tuple = ()) -> dict:
         raise ConfigError(f"{path}: not valid YAML: {exc}") from None
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: the top level must be a mapping, got {type(data).__name__}")
+    _resolve_file_paths(data, path.parent)
     base = data.pop("extends", None)
     if base is not None:
         bases = base if isinstance(base, list) else [base]
@@ -48,6 +49,23 @@ def read_yaml(path: str | Path, _seen: tuple = ()) -> dict:
             merged = deep_merge(merged, read_yaml(path.parent / b, _seen + (path,)))
         data = deep_merge(merged, data)
     return data
+
+
+#: kinds of config mappings whose ``path`` names a file read at run time (CAD outlines)
+FILE_KINDS = ("dxf", "svg")
+
+
+def _resolve_file_paths(node, base: Path) -> None:
+    """Make the relative ``path`` of every ``{kind: dxf|svg, path: ...}`` mapping absolute,
+    relative to ``base`` (the directory of the YAML file that names it)."""
+    if isinstance(node, dict):
+        if node.get("kind") in FILE_KINDS and isinstance(node.get("path"), str) and not Path(node["path"]).is_absolute():
+            node["path"] = str((base / node["path"]).resolve())
+        for value in node.values():
+            _resolve_file_paths(value, base)
+    elif isinstance(node, list):
+        for value in node:
+            _resolve_file_paths(value, base)
 
 
 def apply_overrides(data: dict, overrides: list[str]) -> dict:

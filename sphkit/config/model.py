@@ -48,6 +48,11 @@ class RunSettings(Section):
     threads: int | None = Field(None, ge=1, description="numba threads; null = all cores")
     guard: Guard = Field(default_factory=Guard)
     progress: bool = Field(True, description="show a progress bar on a terminal")
+    until: dict[str, Annotated[float, Field(allow_inf_nan=False)]] = Field(
+        default_factory=dict, description="stop before t_end once a per-frame diagnostic reaches its value "
+        "(e.g. {fill_fraction: 0.99}; fill_fraction = every cavity's fill fraction); checked every "
+        "until_every steps")
+    until_every: int = Field(20, ge=1, description="steps between checks of 'until'")
 
 
 def _slot_annotation(classes: list[type]):

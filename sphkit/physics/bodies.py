@@ -50,6 +50,19 @@ class Body(Component):
         """2 or 3: the number of components of the body's extent."""
         return len(self.size)
 
+    def bounds(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """(lo, hi) [m] of the body's extent (its lo/size; a tank's inner box from 0)."""
+        lo = tuple(getattr(self, "lo", None) or (0.0,) * self.dim)
+        return lo, tuple(x + s for x, s in zip(lo, self.size))
+
+    def wcsph_terms(self, scales) -> list:
+        """Terms the body adds to the scene (per-frame diagnostics, tag modes); none by default."""
+        return []
+
+    def link(self, bodies) -> None:
+        """Resolve references to other bodies of the scene (``bodies``: all of them, validated);
+        called once when the scene is validated. Nothing to resolve by default."""
+
 
 class FluidBody(Body):
     """A region filled with fluid on the lattice."""
@@ -62,6 +75,11 @@ class FluidBody(Body):
         """Lattice sites (d, n) [m] of the fluid."""
         raise NotImplementedError
 
+    def sites_in_scene(self, dx: float, layers_of) -> np.ndarray:
+        """:meth:`sites`, for bodies whose fill depends on a wall body's model (``layers_of(body)``
+        gives the wall layers of a wall body's model)."""
+        return self.sites(dx)
+
 
 class WallBody(Body):
     """A solid whose surface is turned into wall particles by a boundary model."""
@@ -72,13 +90,15 @@ class WallBody(Body):
         None, description="this body's boundary model ({kind: ..., options}); null = the config's "
         "boundary slot")
 
-    def particles(self, layers: list) -> tuple[np.ndarray, np.ndarray]:
+    def particles(self, layers: list, dx: float) -> tuple:
         """Wall particles (d, n) [m] and their tags (n,) int8 (each layer's ``tag``) for
-        these ``layers``."""
+        these ``layers`` at particle spacing ``dx`` [m]; optionally a third array, each
+        particle's volume (n,) [m^d] (otherwise dx^d)."""
         raise NotImplementedError
 
-    def inside(self, points: np.ndarray) -> np.ndarray:
-        """Mask of ``points`` (d, n) inside the solid, where no fluid is placed."""
+    def inside(self, points: np.ndarray, dx: float | None = None) -> np.ndarray:
+        """Mask of ``points`` (d, n) inside the solid, where no fluid is placed (``dx`` [m]:
+        the particle spacing, for solids without an interior such as thin walls)."""
         return np.zeros(points.shape[1], dtype=bool)
 
 
@@ -102,7 +122,7 @@ class Tank(WallBody):
     kind: Literal["tank"] = "tank"
     size: tuple[Positive, ...] = Field(description="inner [width, height] (2-D) or [length, breadth, height] (3-D) [m]")
 
-    def particles(self, layers):
+    def particles(self, layers, dx):
         if self.dim == 2:
             return tank_walls(self.size[0], self.size[1], layers)
         return box_walls(self.size, layers)
@@ -117,7 +137,7 @@ class SolidBlock(WallBody):
     lo: tuple[float, float] = Field(description="lower corner [m]")
     size: tuple[Positive, Positive] = Field(description="extent [m]")
 
-    def particles(self, layers):
+    def particles(self, layers, dx):
         xs, ys, which = [], [], []
         for layer in layers:
             d, s = layer.offset, layer.spacing
@@ -143,7 +163,7 @@ class SolidBlock(WallBody):
             return np.zeros((2, 0)), np.zeros(0, dtype=np.int8)
         return np.vstack([np.concatenate(xs), np.concatenate(ys)]), np.concatenate(which)
 
-    def inside(self, points):
+    def inside(self, points, dx=None):
         x, y = points[0], points[1]
         return ((x > self.lo[0]) & (x < self.lo[0] + self.size[0])
                 & (y > self.lo[1]) & (y < self.lo[1] + self.size[1]))

@@ -386,8 +386,9 @@ class Scene(Case):
         dims = {m.dim for m in models}
         if len(dims) != 1:
             raise ValueError(f"bodies have coordinates of different dimensions {sorted(dims)}")
-        if not any(m.role == "fluid" for m in models):
-            raise ValueError("bodies: no fluid body (add e.g. {kind: fluid_block, lo: [...], size: [...]})")
+        if not any(m.role in ("fluid", "source") for m in models):
+            raise ValueError("bodies: no fluid body and no source (add e.g. {kind: fluid_block, lo: [...], "
+                             "size: [...]} or an inlet)")
         (d,) = dims
         for key in ("domain_lo", "domain_hi"):
             v = getattr(self, key)

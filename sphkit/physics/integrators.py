@@ -19,7 +19,7 @@ from sphkit.plugins import hookimpl
 #: into the scene's pass module (phase ``integrate``) so that they are unrolled for its d.
 #: ``tag_mode[tag]`` says what an update does to a particle: MODE_MOVES (2) moves it and
 #: integrates v and ρ, MODE_CONTINUITY (1) integrates ρ only, with the floor ``tag_floor[tag]``,
-#: MODE_FIXED (0) leaves it alone.
+#: MODE_PRESCRIBED (3) moves it at its own velocity (no rates), MODE_FIXED (0) leaves it alone.
 _PREDICT = """
 @njit(parallel=True, cache=True, error_model='numpy')
 def predict(pos, vel, rho, pos0, vel0, rho0, acc, drho, tag, tag_mode, dt_half, tag_floor):
@@ -42,6 +42,9 @@ def predict(pos, vel, rho, pos0, vel0, rho0, acc, drho, tag, tag_mode, dt_half, 
             v2max = max(v2max, dot(u0, u0))
         elif mode == 1:
             rho[i] = max(r0 + dt_half * drho[i], tag_floor[tag[i]])
+        elif mode == 3:
+            pos[k, i] = x0[k] + dt_half * u0[k]
+            v2max = max(v2max, dot(u0, u0))
     return dt_half * sqrt(v2max)
 """
 
@@ -58,6 +61,8 @@ def midpoint_correct(pos, vel, rho, pos0, vel0, rho0, acc, drho, tag, tag_mode, 
             rho[i] = rho0[i] + dt * drho[i]
         elif mode == 1:
             rho[i] = max(rho0[i] + dt * drho[i], tag_floor[tag[i]])
+        elif mode == 3:
+            pos[k, i] = pos0[k, i] + dt * vel[k, i]
 """
 
 _SYMPLECTIC = """
@@ -67,7 +72,9 @@ def symplectic_correct(pos, vel, rho, pos0, vel0, rho0, acc, drho, tag, tag_mode
     n = rho.shape[0]
     for i in prange(n):
         mode = tag_mode[tag[i]]
-        if mode != 0:
+        if mode == 3:
+            pos[k, i] = pos[k, i] + 0.5 * dt * vel[k, i]
+        elif mode != 0:
             eps = -drho[i] / rho[i] * dt
             rn = rho0[i] * (2.0 - eps) / (2.0 + eps)
             if mode == 2:

@@ -51,6 +51,7 @@ J_RANGE = "range(np.uint64(cell_start[ja]), np.uint64(cell_start[jb + 1]))"
 MODE_FIXED = 0  #: neither moved nor integrated (e.g. a repulsive row, Adami walls)
 MODE_CONTINUITY = 1  #: density by the continuity equation from fluid neighbours, not moved
 MODE_MOVES = 2  #: fluid: moved, velocity and density integrated
+MODE_PRESCRIBED = 3  #: moved at its own velocity, no rates (an inlet's buffer)
 
 #: phases of one rate evaluation, in the order their passes run; ``integrate`` and
 #: ``filters`` follow the evaluation (the integrator's updates; periodic passes)
@@ -123,6 +124,9 @@ class Term:
     fields: dict = field(default_factory=dict)
     #: tags of non-fluid particles whose density the rates pass evolves by continuity
     continuity_tags: tuple[str, ...] = ()
+    #: tags of particles that move at their own (prescribed) velocity, with no rates: the
+    #: integrators advance x only (e.g. an inlet's buffer)
+    prescribed_tags: tuple[str, ...] = ()
     #: True if this term's pair code adds exactly zero, and stays finite, for the self pair
     #: (r = 0) and for pairs beyond the support (where the gradient factor f is 0): the rates
     #: pass may then drop the per-pair branch (see :func:`generate`). Leave False if the code

@@ -1,0 +1,208 @@
+"""Bodies from 2-D geometry (:mod:`sphkit.geometry.shapes`): a mould cavity's walls and a
+fluid region.
+
+``cavity`` is a wall body: its ``geometry`` is the region where fluid may be (the cavity,
+e.g. a ring less its core and plus a gate channel, or a DXF/SVG outline), and the wall
+material is everything outside it, plus the thin walls (open curves inside the region, with
+fluid on both sides). Its wall particles come from the boundary model's layers, sampled
+along the region's boundary by :func:`sphkit.geometry.walls.sample_walls`; edges named in
+``open`` (an inlet gate, an open top) get no wall. ``fluid_region`` fills a region, or the
+region of a named cavity, with fluid on the lattice, optionally only below a free-surface
+level. Lengths in metres.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import ClassVar, Literal
+
+import numpy as np
+from pydantic import Field, PrivateAttr, model_validator
+
+from sphkit.geometry.shapes import Geometry, Outline, build_outline
+from sphkit.physics.bodies import FluidBody, WallBody
+from sphkit.plugins import hookimpl
+
+
+class _GeometryBody:
+    """Shared by the geometry bodies: the built outline, cached per chord resolution."""
+
+    def _outline_of(self, geometry, resolution: float) -> Outline:
+        cache = self._outlines
+        if resolution not in cache:
+            cache[resolution] = build_outline(geometry, Path.cwd(), resolution, where=f"bodies ({self.label()}).geometry")
+        return cache[resolution]
+
+    @property
+    def dim(self) -> int:
+        return 2
+
+
+class Cavity(_GeometryBody, WallBody):
+    """Walls around a 2-D region where fluid may be (a mould cavity), from its geometry.
+
+    Every wall layer of the body's boundary model is placed at the layer's offset behind the
+    region's boundary (into the material), at the layer's spacing along it; thin walls (open
+    curves inside the region) get layers on both sides. Each wall particle carries its own
+    volume [m²]. No wall is placed along the boundary pieces named in ``open``.
+    """
+
+    kind: Literal["cavity"] = "cavity"
+    geometry: Geometry = Field(description="the region where fluid may be: segments, polylines, arcs, "
+                               "circles, rectangles, polygons, union/difference, dxf, svg [m]")
+    open: list[str | tuple[tuple[float, float], tuple[float, float]]] = Field(
+        default_factory=list, description="boundary pieces without walls (an open top): keys of the "
+        "outline's edges (a DXF layer, an SVG element id, a spec path such as 'geometry.parts[1]') or "
+        "segments [[x0, y0], [x1, y1]] [m] on the boundary; an inlet's gate needs none (its buffer "
+        "clears the walls across it)")
+    resolution: float = Field(0.01, gt=0, le=0.25, description="largest chord error of arcs and circles, "
+                              "as a fraction of dx")
+
+    _outlines: dict = PrivateAttr(default_factory=dict)
+
+    def outline(self, dx: float) -> Outline:
+        """The built geometry at chord error ``resolution``·dx [m]."""
+        return self._outline_of(self.geometry, self.resolution * dx)
+
+    def bounds(self):
+        lo_x, lo_y, hi_x, hi_y = self._outline_of(self.geometry, self._coarse()).region.bounds
+        return (lo_x, lo_y), (hi_x, hi_y)
+
+    def _coarse(self) -> float:
+        # bounds only need a resolution small against the domain margin (≥ one dx)
+        return 1e-6
+
+    def open_edges(self, outline: Outline) -> list:
+        import shapely
+
+        keys = [k for k in self.open if isinstance(k, str)]
+        missing = [k for k in keys if k not in outline.edges]
+        if missing:
+            raise ValueError(f"bodies ({self.label()}).open: {missing} name no edge of the geometry; "
+                             f"its edges: {sorted(outline.edges)}")
+        segments = [shapely.LineString(k) for k in self.open if not isinstance(k, str)]
+        return [line for k in keys for line in outline.edges[k]] + segments
+
+    def particles(self, layers, dx):
+        from sphkit.geometry.walls import sample_walls
+
+        outline = self.outline(dx)
+        walls = sample_walls(outline.region, outline.thin, layers, dx, open_edges=self.open_edges(outline))
+        return walls.pos, np.asarray(walls.tag, dtype=np.int8), walls.volume
+
+    def wcsph_terms(self, scales):
+        """Per-frame diagnostics of the cavity: its fill fraction and penetration count."""
+        from sphkit.physics.wcsph import Term
+
+        name = self.label()
+        return [Term(name=f"cavity_{name}", diagnostics={
+            f"fill_fraction_{name}": ("1", f"fraction of the area of {name} filled with fluid (Σ m/ρ of the "
+                                      "fluid inside, over the area)", lambda sim: self.fill_fraction(sim)),
+            f"penetration_{name}": ("1", f"fluid particles inside the wall material of {name} (outside the "
+                                    "region or within ½dx of a thin wall, exact geometry)",
+                                    lambda sim: self.penetration(sim)),
+        })]
+
+    def _fluid_xy(self, sim):
+        from sphkit.particles import FLUID
+
+        pa = sim.particles
+        fl = pa.tag == FLUID
+        return fl, pa.pos[:, fl]
+
+    def fill_fraction(self, sim) -> float:
+        """Σ m_i/ρ_i over the fluid particles inside the region, over its area [-]."""
+        import shapely
+
+        outline = self.outline(sim.scales.dx)
+        fl, xy = self._fluid_xy(sim)
+        inside = shapely.contains_xy(outline.region, xy[0], xy[1])
+        pa = sim.particles
+        return float((pa.mass[fl][inside] / pa.rho[fl][inside]).sum() / outline.region.area)
+
+    def penetration(self, sim) -> int:
+        """Fluid particles in the wall material (:meth:`inside` with dx)."""
+        fl, xy = self._fluid_xy(sim)
+        return int(self.inside(xy, sim.scales.dx).sum())
+
+    def inside(self, points, dx=None):
+        """Points (2, n) in the wall material: outside the region, or (with ``dx``) within
+        ½dx of a thin wall."""
+        import shapely
+
+        outline = self.outline(dx) if dx is not None else self._outline_of(self.geometry, self._coarse())
+        shapely.prepare(outline.region)
+        xy = np.ascontiguousarray(points[:2].T)
+        solid = ~shapely.contains_xy(outline.region, xy[:, 0], xy[:, 1])
+        if dx is not None and outline.thin:
+            pts = shapely.points(xy)
+            for line in outline.thin:
+                solid |= shapely.distance(pts, line) < 0.5 * dx
+        return solid
+
+
+class FluidRegion(_GeometryBody, FluidBody):
+    """Fluid on the lattice filling a 2-D region: either its own ``geometry`` or the region of
+    the cavity named in ``of`` (keeping clear of that cavity's thin walls), below the
+    free-surface height ``level`` if given; at least ``clearance``·dx from the region's
+    boundary. Sites inside any wall body's material are left out."""
+
+    kind: Literal["fluid_region"] = "fluid_region"
+    of: str | None = Field(None, description="name of the cavity body whose region to fill")
+    geometry: Geometry | None = Field(None, description="the region to fill [m] (instead of 'of')")
+    level: float | None = Field(None, description="free-surface height y [m]: fluid only below it; "
+                                "null = fill the whole region")
+    clearance: float | None = Field(None, ge=0.0, le=2.0, description="least distance of a fluid site from "
+                                    "the region's boundary and thin walls, in dx; null = what the walls need: 0 "
+                                    "for lattice (dummy) layers, ½ with a face or repulsive row")
+
+    _outlines: dict = PrivateAttr(default_factory=dict)
+    _source: object = PrivateAttr(None)
+
+    @model_validator(mode="after")
+    def _one_region(self):
+        if (self.of is None) == (self.geometry is None):
+            raise ValueError("give exactly one of 'of' (a cavity's name) and 'geometry'")
+        return self
+
+    def link(self, bodies) -> None:
+        """Resolve ``of`` against the scene's ``bodies`` (called when the scene is validated)."""
+        if self.of is None:
+            return
+        named = {b.label(): b for b in bodies}
+        src = named.get(self.of)
+        if src is None or not isinstance(src, Cavity):
+            cavities = sorted(n for n, b in named.items() if isinstance(b, Cavity))
+            raise ValueError(f"of: {self.of!r} is not the name of a cavity body; cavities: {cavities}")
+        self._source = src
+
+    def _region(self, dx: float) -> Outline:
+        if self._source is not None:
+            return self._source.outline(dx)
+        if self.of is not None:
+            raise ValueError(f"fluid_region {self.label()!r}: 'of: {self.of}' was not linked to its cavity")
+        return self._outline_of(self.geometry, 0.01 * dx)
+
+    def bounds(self):
+        if self._source is not None:
+            return self._source.bounds()
+        lo_x, lo_y, hi_x, hi_y = self._outline_of(self.geometry, 1e-6).region.bounds
+        return (lo_x, lo_y), (hi_x, hi_y)
+
+    def sites(self, dx, layers=None):
+        from sphkit.geometry.walls import fill_fluid, fluid_clearance
+
+        outline = self._region(dx)
+        clearance = self.clearance
+        if clearance is None:
+            clearance = fluid_clearance(layers, dx) if layers else 0.5
+        return fill_fluid(outline.region, dx, thin=outline.thin, level=self.level, clearance=clearance)
+
+    def sites_in_scene(self, dx, layers_of):
+        return self.sites(dx, layers_of(self._source) if self._source is not None else None)
+
+
+@hookimpl
+def sphkit_add_components(registry):
+    registry.add(Cavity)
+    registry.add(FluidRegion)

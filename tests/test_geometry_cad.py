@@ -452,6 +452,15 @@ def test_die_cavity_gate(die_cavity):
     assert y0 == y1 == pytest.approx(die_cavity.region.bounds[1])  # straight, on the lowest edge
 
 
+def test_die_cavity_fill_time(die_cavity):
+    # inflow at 8.7 m/s through the gate fills the channel in 60-66 ms, so the last frame
+    # (53.64 ms) shows it about 85 % full
+    (gate,) = die_cavity.edges["GATE"]
+    fill = die_cavity.region.area / (gate.length * 8.7)
+    assert 0.060 <= fill <= 0.066
+    assert fill == pytest.approx(readme_value(r"fill time \*\*([0-9.]+) ms\*\*") * 1e-3, rel=5e-3)
+
+
 def test_die_cavity_file_is_what_the_script_writes(tmp_path, monkeypatch):
     import importlib.util
 

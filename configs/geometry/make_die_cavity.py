@@ -1,10 +1,11 @@
 """Write die_cavity.dxf: a multi-corner die-cavity channel after Schmid & Klein (1995).
 
 The original drawing is not available; the dimensions are chosen (configs/geometry/README.md):
-a channel 15 mm wide, entered through a 15 mm gate at the bottom of a 60 mm riser, turned right
-by a circular bend, along a 70 mm run, down through a sharp corner, right by a second bend and
-into a 30 mm dead end. Millimetres ($INSUNITS = 4); the gate is a LINE on layer GATE, the rest
-of the closed outline LINEs and ARCs on layer WALL.
+a meandering channel 15 mm wide, entered through a 15 mm gate at the bottom of a 75 mm riser,
+turned right by a circular bend into a 130 mm top run, down through a sharp corner, left by a
+second bend along a 100 mm middle run, down through a sharp corner, right again through a
+sharp corner along a 130 mm bottom run into its dead end. Millimetres ($INSUNITS = 4); the gate
+is a LINE on layer GATE, the rest of the closed outline LINEs and ARCs on layer WALL.
 
 Run: python configs/geometry/make_die_cavity.py
 """
@@ -15,6 +16,8 @@ import ezdxf
 
 WIDTH = 15.0  # channel width [mm]
 INNER_R, OUTER_R = 15.0, 30.0  # bend radii of the inner and outer walls [mm]
+BEND_1 = (30.0, 75.0)  # centre of the bend from the riser into the top run [mm]
+BEND_2 = (130.0, 70.0)  # centre of the bend from the right leg into the middle run [mm]
 
 
 def build(doc) -> None:
@@ -22,19 +25,23 @@ def build(doc) -> None:
     wall = {"layer": "WALL"}
     # counter-clockwise round the channel, starting with the gate
     msp.add_line((0, 0), (WIDTH, 0), dxfattribs={"layer": "GATE"})
-    msp.add_line((15, 0), (15, 60), dxfattribs=wall)
-    msp.add_arc((30, 60), INNER_R, 90, 180, dxfattribs=wall)  # bend 1, inner wall
-    msp.add_line((30, 75), (100, 75), dxfattribs=wall)
-    msp.add_line((100, 75), (100, 30), dxfattribs=wall)
-    msp.add_arc((130, 30), OUTER_R, 180, 270, dxfattribs=wall)  # bend 2, outer wall
-    msp.add_line((130, 0), (160, 0), dxfattribs=wall)
-    msp.add_line((160, 0), (160, 15), dxfattribs=wall)
-    msp.add_line((160, 15), (130, 15), dxfattribs=wall)
-    msp.add_arc((130, 30), INNER_R, 180, 270, dxfattribs=wall)  # bend 2, inner wall
-    msp.add_line((115, 30), (115, 90), dxfattribs=wall)
-    msp.add_line((115, 90), (30, 90), dxfattribs=wall)
-    msp.add_arc((30, 60), OUTER_R, 90, 180, dxfattribs=wall)  # bend 1, outer wall
-    msp.add_line((0, 60), (0, 0), dxfattribs=wall)
+    msp.add_line((15, 0), (15, 75), dxfattribs=wall)  # riser, right wall
+    msp.add_arc(BEND_1, INNER_R, 90, 180, dxfattribs=wall)  # bend 1, inner wall
+    msp.add_line((30, 90), (145, 90), dxfattribs=wall)  # top run, lower wall
+    msp.add_line((145, 90), (145, 70), dxfattribs=wall)  # right leg, left wall
+    msp.add_arc(BEND_2, INNER_R, 270, 360, dxfattribs=wall)  # bend 2, inner wall
+    msp.add_line((130, 55), (30, 55), dxfattribs=wall)  # middle run, upper wall
+    msp.add_line((30, 55), (30, 0), dxfattribs=wall)  # left leg, left wall
+    msp.add_line((30, 0), (160, 0), dxfattribs=wall)  # bottom run, lower wall
+    msp.add_line((160, 0), (160, 15), dxfattribs=wall)  # dead end
+    msp.add_line((160, 15), (45, 15), dxfattribs=wall)  # bottom run, upper wall
+    msp.add_line((45, 15), (45, 40), dxfattribs=wall)  # left leg, right wall
+    msp.add_line((45, 40), (130, 40), dxfattribs=wall)  # middle run, lower wall
+    msp.add_arc(BEND_2, OUTER_R, 270, 360, dxfattribs=wall)  # bend 2, outer wall
+    msp.add_line((160, 70), (160, 105), dxfattribs=wall)  # right leg, right wall
+    msp.add_line((160, 105), (30, 105), dxfattribs=wall)  # top run, upper wall
+    msp.add_arc(BEND_1, OUTER_R, 90, 180, dxfattribs=wall)  # bend 1, outer wall
+    msp.add_line((0, 75), (0, 0), dxfattribs=wall)  # riser, left wall
 
 
 def main() -> Path:

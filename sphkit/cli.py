@@ -78,6 +78,36 @@ def cmd_schema(args) -> int:
     return 0
 
 
+def cmd_plot(args) -> int:
+    from sphkit.io.netcdf import open_run
+    from sphkit.io.plotting import default_plot_path, pick_frame, render_frame
+
+    size = None
+    if args.size is not None:
+        try:
+            size = tuple(int(v) for v in args.size.lower().split("x"))
+        except ValueError:
+            size = ()
+        if len(size) != 2 or min(size) < 16:
+            print(f"sphkit plot: --size {args.size!r}: give WIDTHxHEIGHT in pixels, e.g. 1000x700",
+                  file=sys.stderr)
+            return 2
+    if args.dpi <= 0:
+        print(f"sphkit plot: --dpi {args.dpi}: must be > 0", file=sys.stderr)
+        return 2
+    try:
+        with open_run(args.run) as ds:
+            _, t = pick_frame(ds, args.time)
+            out = args.out or default_plot_path(args.run, t, args.field)
+            render_frame(ds, time=t, field=args.field, out=out, size=size or (1000, 700), dpi=args.dpi,
+                         cmap=args.cmap)
+    except (OSError, ValueError) as exc:
+        print(f"sphkit plot: {args.run}: {exc}", file=sys.stderr)
+        return 2
+    print(out)
+    return 0
+
+
 def _slots():
     from sphkit.config.model import SLOTS
 
@@ -105,6 +135,23 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("plugins", help="list every slot, its kinds and their providers")
     p.add_argument("--json", action="store_true", help="print {slot: {kind: provider}}")
     p.set_defaults(func=cmd_plugins)
+    p = sub.add_parser(
+        "plot", help="draw one frame of a run file as a PNG",
+        description="Draw the fluid particles of one frame of a run file coloured by a field, with the "
+        "walls (cavity outlines as lines, other walls as grey particles) and inlet buffers (red); "
+        "inactive and lost particles are left out. 2-D runs; a 3-D run is projected onto x-z.")
+    p.add_argument("run", help="run file (netCDF4) written by 'sphkit run'")
+    p.add_argument("--time", "-t", type=float, metavar="T",
+                   help="time [s]; the frame nearest it is drawn (default: the last frame)")
+    p.add_argument("--field", "-f", default="speed", metavar="F",
+                   help="colour of the fluid: speed (|velocity|), pressure, density or any per-particle "
+                   "variable of the file (default: speed)")
+    p.add_argument("--out", "-o", metavar="FILE.png",
+                   help="image to write (default: RUN_<time>ms_<field>.png next to the run file)")
+    p.add_argument("--size", metavar="WxH", help="image size in pixels (default: 1000x700)")
+    p.add_argument("--dpi", type=int, default=100, help="dots per inch of the image (default: 100)")
+    p.add_argument("--cmap", default="viridis", help="matplotlib colour map of the field (default: viridis)")
+    p.set_defaults(func=cmd_plot)
     p = sub.add_parser("schema", help="print the JSON schema of the config")
     p.set_defaults(func=cmd_schema)
     return parser

@@ -59,6 +59,22 @@ class Cavity(_GeometryBody, WallBody):
                               "as a fraction of dx")
 
     _outlines: dict = PrivateAttr(default_factory=dict)
+    _inlets: list = PrivateAttr(default_factory=list)
+    _filled: dict = PrivateAttr(default_factory=dict)
+
+    def link(self, bodies) -> None:
+        self._inlets = [b for b in bodies if b.role == "source"]
+
+    def fill_region(self, dx: float):
+        """The region less what lies upstream of the scene's inlet gates (their buffers and
+        feed channels): the area a filling run fills."""
+        if dx not in self._filled:
+            region = self.outline(dx).region
+            size = float(np.hypot(*(np.subtract(region.bounds[2:], region.bounds[:2]))))
+            for inlet in self._inlets:
+                region = region.difference(inlet.upstream(size))
+            self._filled[dx] = region
+        return self._filled[dx]
 
     def outline(self, dx: float) -> Outline:
         """The built geometry at chord error ``resolution``·dx [m]."""
@@ -96,8 +112,9 @@ class Cavity(_GeometryBody, WallBody):
 
         name = self.label()
         return [Term(name=f"cavity_{name}", diagnostics={
-            f"fill_fraction_{name}": ("1", f"fraction of the area of {name} filled with fluid (Σ m/ρ of the "
-                                      "fluid inside, over the area)", lambda sim: self.fill_fraction(sim)),
+            f"fill_fraction_{name}": ("1", f"fraction of the area of {name} downstream of the inlet gates "
+                                      "filled with fluid (Σ m/ρ of the fluid inside, over the area)",
+                                      lambda sim: self.fill_fraction(sim)),
             f"penetration_{name}": ("1", f"fluid particles inside the wall material of {name} (outside the "
                                     "region or within ½dx of a thin wall, exact geometry)",
                                     lambda sim: self.penetration(sim)),
@@ -111,14 +128,15 @@ class Cavity(_GeometryBody, WallBody):
         return fl, pa.pos[:, fl]
 
     def fill_fraction(self, sim) -> float:
-        """Σ m_i/ρ_i over the fluid particles inside the region, over its area [-]."""
+        """Σ m_i/ρ_i over the fluid particles inside :meth:`fill_region`, over its area [-]."""
         import shapely
 
-        outline = self.outline(sim.scales.dx)
+        region = self.fill_region(sim.scales.dx)
+        shapely.prepare(region)
         fl, xy = self._fluid_xy(sim)
-        inside = shapely.contains_xy(outline.region, xy[0], xy[1])
+        inside = shapely.contains_xy(region, xy[0], xy[1])
         pa = sim.particles
-        return float((pa.mass[fl][inside] / pa.rho[fl][inside]).sum() / outline.region.area)
+        return float((pa.mass[fl][inside] / pa.rho[fl][inside]).sum() / region.area)
 
     def penetration(self, sim) -> int:
         """Fluid particles in the wall material (:meth:`inside` with dx)."""

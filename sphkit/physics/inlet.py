@@ -146,6 +146,15 @@ class Inlet(Body):
         return ((along > eps) & (along < self.width() - eps) & (depth > -eps)
                 & (depth < self.n_layers(support, dx) * dx - eps))
 
+    def upstream(self, length: float):
+        """The gate swept upstream by ``length`` [m] (a shapely Polygon): where the buffer and
+        its feed lie, not part of what a cavity fills."""
+        import shapely
+
+        a, t, n = self.frame()
+        b = a + t * self.width()
+        return shapely.Polygon([a, b, b - n * length, a - n * length])
+
     # ------------------------------------------------------------------ run time
     def wcsph_terms(self, scales):
         """The buffer's tag moves at its prescribed velocity (integrators), and the inflow mass

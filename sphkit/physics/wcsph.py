@@ -512,6 +512,10 @@ def rates_pass({", ".join(args)}):
 
 {pass_sources}
 '''
+    if any(t.prescribed_tags for t in terms):
+        # particles of prescribed motion (an inlet's buffer) are fluid fed into the scene: the
+        # sums over fluid neighbours (wall pressure and density, filters) include them
+        source = source.replace("tag[j] == FLUID", "(tag[j] == FLUID or tag[j] == INLET)")
     return PassSource(expand_vectors(source, dim), tuple(sorted(deps)), _stages(eos, terms, order, wall_tags),
                       tuple(args), tuple(order) + tuple(ps for ps in extra_passes if ps.phase in ("integrate", "filters")),
                       dim)

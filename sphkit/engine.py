@@ -313,15 +313,14 @@ class Simulation:
                         reason = str(exc)
                     st = self.stats()
                     reason = reason or self.check(st)
-                    if self._until and not reason and self.step_count % self.config.run.until_every == 0:
-                        reached = self._until_reached()
-                        if reached:
-                            self.stopped_by = reached
-                            self.write_frame(dt)
-                            break
                     self.pm.hook.sphkit_step_done(run=self, step=self.step_count, time=self.t, dt=dt)
                     if reason:
                         break
+                    if self._until and self.step_count % self.config.run.until_every == 0:
+                        self.stopped_by = self._until_reached()
+                        if self.stopped_by:
+                            self.write_frame(dt)
+                            break
                     if self.t >= next_out * (1 - 1e-9) or self.t >= t_end * (1 - 1e-12):
                         self.write_frame(dt)
                         next_out = (round(self.t / every) + 1) * every

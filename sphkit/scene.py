@@ -222,6 +222,12 @@ def assemble(case, instances: list[WallInstance], support: float, dx: float, tab
     fluid = np.hstack(fluid_parts) if fluid_parts else np.zeros((dim, 0))
     wall_pos = np.hstack(wall_parts) if wall_parts else np.zeros((dim, 0))
     lo, hi = case.domain(_margin(layers_all, dx))
+    for src in sources:
+        buf = src.buffer_sites(support, dx)
+        if not (np.all(buf >= np.asarray(lo)[:, None]) and np.all(buf < np.asarray(hi)[:, None])):
+            raise ValueError(f"inlet {src.label()!r}: its buffer ({src.n_layers(support, dx)} rows of {dx:g} m "
+                             f"upstream of the gate) reaches outside the domain {tuple(lo)}–{tuple(hi)}; "
+                             "widen case.domain_lo / domain_hi")
     n = fluid.shape[1] + wall_pos.shape[1]
     return CaseGeometry(
         fluid, wall_pos, np.concatenate(wall_tags) if wall_tags else np.zeros(0, np.int8),

@@ -186,3 +186,12 @@ def test_bad_inlets_are_rejected(tmp_path, bad, match):
     cfg["case"]["bodies"][0].update(bad)
     with pytest.raises(ValueError, match=match):
         validate_config(cfg)
+
+
+def test_buffer_outside_the_domain_is_named(tmp_path):
+    cfg = config(tmp_path, "x").model_dump(mode="json", by_alias=True)
+    cfg["case"]["domain_lo"] = [-0.002, -0.03]  # the buffer reaches 3 dx = 6 mm upstream
+    from sphkit.scheduler import build_plan
+
+    with pytest.raises(ValueError, match="inlet 'gate': its buffer .* reaches outside the domain"):
+        build_plan(validate_config(cfg))

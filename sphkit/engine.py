@@ -129,6 +129,9 @@ class Simulation:
         self._bind_passes()
         #: run-time state of the scene's particle sources (inlets), by body name
         self.sources = {b.label(): b.runtime(self) for b in getattr(self.plan, "sources", [])}
+        #: run-time watchers of other bodies (a cavity's thin-wall crossings), by body name
+        self.monitors = {b.label(): m for b in self.config.case.bodies()
+                         if b.role != "source" and hasattr(b, "runtime") and (m := b.runtime(self)) is not None}
         self._term_diagnostics = {k: v for t in self.plan.terms for k, v in t.diagnostics.items()}
         self._until = self._until_conditions()
         self.stopped_by = None  # the 'until' condition that ended the run, if one did
@@ -311,6 +314,8 @@ class Simulation:
                             source.after_step(self)
                     except RuntimeError as exc:
                         reason = str(exc)
+                    for monitor in self.monitors.values():
+                        monitor.after_step(self)
                     st = self.stats()
                     reason = reason or self.check(st)
                     self.pm.hook.sphkit_step_done(run=self, step=self.step_count, time=self.t, dt=dt)

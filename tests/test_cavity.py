@@ -160,3 +160,27 @@ def test_penetration_counts_fluid_in_the_material(tmp_path):
 def test_unknown_until_key_is_rejected(tmp_path):
     with pytest.raises(ValueError, match="run.until.fill_level: not a per-frame diagnostic"):
         Simulation(scene(tmp_path, DUMMY_WALLS, level=0.0, until={"fill_level": 0.5}))
+
+
+def test_thin_wall_crossings_are_counted(tmp_path):
+    """A box with a vertical baffle (an open polyline inside it): a step that jumps the baffle
+    counts as penetration; a short run at rest counts none."""
+    box = {"kind": "union", "parts": [{"kind": "rectangle", "lo": [0.0, 0.0], "hi": [0.3, 0.2]},
+                                      {"kind": "polyline", "points": [[0.15, 0.0], [0.15, 0.12]]}]}
+    cfg = scene(tmp_path, DUMMY_WALLS, level=0.1, geometry=box, t_end=0.002)
+    sim = Simulation(cfg)
+    watch = sim.monitors["mould"]
+    assert watch.segments.shape == (1, 4)
+    sim.run(progress=False)
+    assert watch.crossings == 0
+    body = sim.config.case.bodies()[0]
+    assert body.penetration(sim) == 0
+    i = int(np.flatnonzero(sim.particles.tag == FLUID)[0])
+    sim.particles.pos0[:, i] = (0.14, 0.05)
+    sim.particles.pos[:, i] = (0.16, 0.05)  # across the baffle, on the fluid side of the other half
+    watch.after_step(sim)
+    assert watch.crossings == 1 and body.penetration(sim) == 1
+    sim.particles.pos0[:, i] = (0.14, 0.15)  # above the baffle's end: no crossing
+    sim.particles.pos[:, i] = (0.16, 0.15)
+    watch.after_step(sim)
+    assert watch.crossings == 1

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import ClassVar, Literal
 
 import numpy as np
+from numba import njit, prange
 from pydantic import Field, PrivateAttr, model_validator
 
 from sphkit.geometry.shapes import Geometry, Outline, build_outline
@@ -116,7 +117,8 @@ class Cavity(_GeometryBody, WallBody):
                                       "filled with fluid (Σ m/ρ of the fluid inside, over the area)",
                                       lambda sim: self.fill_fraction(sim)),
             f"penetration_{name}": ("1", f"fluid particles inside the wall material of {name} (outside the "
-                                    "region or within ½dx of a thin wall, exact geometry)",
+                                    "region or within ½dx of a thin wall, exact geometry), plus the thin-wall "
+                                    "crossings so far",
                                     lambda sim: self.penetration(sim)),
         })]
 
@@ -139,9 +141,16 @@ class Cavity(_GeometryBody, WallBody):
         return float((pa.mass[fl][inside] / pa.rho[fl][inside]).sum() / region.area)
 
     def penetration(self, sim) -> int:
-        """Fluid particles in the wall material (:meth:`inside` with dx)."""
+        """Fluid particles in the wall material (:meth:`inside` with dx), plus the crossings
+        of thin walls counted after every step so far (:class:`ThinWallWatch`)."""
         fl, xy = self._fluid_xy(sim)
-        return int(self.inside(xy, sim.scales.dx).sum())
+        watch = getattr(sim, "monitors", {}).get(self.label())
+        return int(self.inside(xy, sim.scales.dx).sum()) + (watch.crossings if watch is not None else 0)
+
+    def runtime(self, sim):
+        """A :class:`ThinWallWatch` if the cavity has thin walls, else None."""
+        thin = self.outline(sim.scales.dx).thin
+        return ThinWallWatch(thin) if thin else None
 
     def inside(self, points, dx=None):
         """Points (2, n) in the wall material: outside the region, or (with ``dx``) within
@@ -157,6 +166,49 @@ class Cavity(_GeometryBody, WallBody):
             for line in outline.thin:
                 solid |= shapely.distance(pts, line) < 0.5 * dx
         return solid
+
+
+class ThinWallWatch:
+    """Counts fluid particles whose step, from the start-of-step position ``pos0`` to ``pos``,
+    crosses a thin wall (a wall of zero thickness that a fast particle could jump)."""
+
+    def __init__(self, thin):
+        segs = []
+        for line in thin:
+            xy = np.asarray(line.coords, dtype=np.float64)
+            segs += [np.concatenate([xy[k], xy[k + 1]]) for k in range(len(xy) - 1)]
+        self.segments = np.array(segs, dtype=np.float64).reshape(-1, 4)
+        self.crossings = 0
+
+    def after_step(self, sim) -> None:
+        from sphkit.particles import FLUID
+
+        pa = sim.particles
+        self.crossings += int(count_crossings(pa.pos0, pa.pos, pa.tag, FLUID, self.segments))
+
+
+@njit(parallel=True, cache=True)
+def count_crossings(pos0, pos, tag, fluid_tag, segments):
+    """Number of particles of ``fluid_tag`` whose path pos0 → pos properly crosses one of the
+    ``segments`` (rows x0, y0, x1, y1 [m]): the end points lie strictly on opposite sides of
+    each other's line."""
+    n = tag.shape[0]
+    total = 0
+    for i in prange(n):
+        if tag[i] != fluid_tag:
+            continue
+        ax, ay, bx, by = pos0[0, i], pos0[1, i], pos[0, i], pos[1, i]
+        hit = 0
+        for s in range(segments.shape[0]):
+            cx, cy, dx, dy = segments[s, 0], segments[s, 1], segments[s, 2], segments[s, 3]
+            d1 = (dx - cx) * (ay - cy) - (dy - cy) * (ax - cx)
+            d2 = (dx - cx) * (by - cy) - (dy - cy) * (bx - cx)
+            d3 = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+            d4 = (bx - ax) * (dy - ay) - (by - ay) * (dx - ax)
+            if d1 * d2 < 0.0 and d3 * d4 < 0.0:
+                hit = 1
+        total += hit
+    return total
 
 
 class FluidRegion(_GeometryBody, FluidBody):

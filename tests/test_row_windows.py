@@ -38,15 +38,23 @@ def brute_force(pos, kept, r):
     return near.sum(1), (near * np.arange(pos.shape[1])[None, :]).sum(1)
 
 
-def run_pass(count_pass, pos0, move, lo, hi, r, sub, skin):
+def built(pos, lo, hi, r, sub, skin):
+    """(grid, particles, cell list) of fluid particles at ``pos`` sorted on a grid of ``sub``
+    x slabs per cell."""
     grid = CellGrid.covering(lo, hi, r, skin=skin, sub=sub)
-    n = pos0.shape[1]
+    n = pos.shape[1]
     pa = ParticleArrays(dim=3, n=n)
-    pa.add("pos", pos0.copy())
+    pa.add("pos", pos.copy())
     pa.add("tag", np.full(n, FLUID, np.int8))
     pa.add("pid", np.arange(n, dtype=np.int64))
     cells = CellList(grid, n)
     cells.build(pa)
+    return grid, pa, cells
+
+
+def run_pass(count_pass, pos0, move, lo, hi, r, sub, skin):
+    grid, pa, cells = built(pos0, lo, hi, r, sub, skin)
+    n = pos0.shape[1]
     # every particle moves by up to 0.999 × half the slack after the build
     pa.pos[:] = pa.pos + 0.999 * 0.5 * grid.slack(r) * move[:, pa.pid]
     count = np.zeros(n, np.int64)
@@ -120,14 +128,7 @@ def _candidates(pos, lo, hi, r, sub):
                           "out[i] = nc\n", branch_free=True, dim=3)
     src = "from math import sqrt\nimport numpy as np\nfrom numba import njit, prange\n" + body
     f = load_generated(expand_vectors(src, 3), (), prefix="test_windows").candidate_pass
-    grid = CellGrid.covering(lo, hi, r, skin=0.02, sub=sub)
-    n = pos.shape[1]
-    pa = ParticleArrays(dim=3, n=n)
-    pa.add("pos", pos.copy())
-    pa.add("tag", np.full(n, FLUID, np.int8))
-    pa.add("pid", np.arange(n, dtype=np.int64))
-    cells = CellList(grid, n)
-    cells.build(pa)
-    out = np.zeros(n, np.int64)
+    grid, pa, cells = built(pos, lo, hi, r, sub, 0.02)
+    out = np.zeros(pos.shape[1], np.int64)
     f(pa.pos, pa.cell, cells.cell_start, grid.ncx, grid.ncy, grid.window_params(r), (1.0, r), out)
     return out[np.argsort(pa.pid)]

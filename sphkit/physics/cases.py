@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from typing import Annotated, ClassVar, Literal
 
 import numpy as np
-from pydantic import Field, model_validator
+from pydantic import Field, PrivateAttr, model_validator
 
 from sphkit.config.base import Component
 from sphkit.plugins import hookimpl
@@ -396,11 +396,13 @@ class Scene(Case):
                 raise ValueError(f"{key} has {len(v)} components, the bodies are {d}-D")
         return self
 
+    #: the validated bodies, built once: geometry bodies cache their outlines (CAD files are
+    #: read once per scene, not once per call)
+    _bodies: list | None = PrivateAttr(None)
+
     @property
     def dim(self) -> int:
-        from sphkit.scene import validate_bodies
-
-        return validate_bodies(self.bodies_)[0].dim
+        return self.bodies()[0].dim
 
     def gravity_vector(self):
         return (0.0,) * (self.dim - 1) + (-float(self.gravity),)
@@ -408,7 +410,9 @@ class Scene(Case):
     def bodies(self):
         from sphkit.scene import validate_bodies
 
-        return validate_bodies(self.bodies_)
+        if self._bodies is None:
+            self._bodies = validate_bodies(self.bodies_)
+        return self._bodies
 
     def expected_speed(self):
         return float(self.speed)

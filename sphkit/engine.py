@@ -18,7 +18,7 @@ from numba import njit, prange
 from sphkit.io.frames import RunOutput
 from sphkit.neighbors import CellGrid, CellList
 from sphkit.particles import FLUID, LOST
-from sphkit.physics.wcsph import PHASES
+from sphkit.physics.wcsph import PHASES, unread_before_rates
 from sphkit.progress import Progress
 from sphkit.scheduler import build_plan, initial_particles, tag_arrays
 
@@ -162,6 +162,8 @@ class Simulation:
         self._post = [(getattr(self.passes, x.func), x.args) for x in ps.extra_passes if x.phase == "post_rates"]
         self._periodic = [(getattr(self.passes, x.func), x.args, x.every) for x in ps.extra_passes
                           if x.phase == "filters"]
+        # the build of an evaluation need not reorder what the rates pass overwrites unread
+        self._rewritten_after_build = unread_before_rates(ps.extra_passes)
 
     def _warm_updates(self) -> None:
         """Load (or compile) the integrator's generated updates now, not in the first step:
@@ -195,9 +197,10 @@ class Simulation:
                 args.append(params[name])
         func(*args)
 
-    def neighbours(self) -> None:
-        """Rebuild the cell list (and reorder the particles by cell)."""
-        self.lost_total += self.cells.build(self.particles)
+    def neighbours(self, skip: tuple[str, ...] = ()) -> None:
+        """Rebuild the cell list and reorder the particles by cell, except the arrays named
+        in ``skip`` (which the caller overwrites before reading)."""
+        self.lost_total += self.cells.build(self.particles, skip)
         self._moved_since_build = 0.0
         self.neighbour_builds += 1
 
@@ -217,7 +220,7 @@ class Simulation:
         if moved is not None and self._moved_since_build + moved < self._reuse_limit:
             self._moved_since_build += moved
         else:
-            self.neighbours()
+            self.neighbours(skip=self._rewritten_after_build)
         self.update_pressure()
         for func, names in self._pre:
             self._call(func, names)

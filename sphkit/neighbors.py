@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, prange
 
-from sphkit.particles import FLUID, INACTIVE, LOST
+from sphkit.particles import FLUID, INACTIVE, INLET, LOST
 
 JIT = dict(cache=True, error_model="numpy")
 
@@ -175,36 +175,26 @@ def assign_cells_3d(pos, tag, lo0, lo1, lo2, hi0, hi1, hi2, inv_slab, inv_size, 
 
 
 @njit(**JIT)
-def counting_sort(keys, nkeys, perm, starts):
+def counting_sort(keys, nkeys, perm, starts, tag, fluid_starts):
     """Stable counting sort of ``keys`` in [0, nkeys]: ``perm`` (new → old index) and
-    ``starts`` (length nkeys + 2; bucket k is perm[starts[k]:starts[k+1]])."""
+    ``starts`` (length nkeys + 2; bucket k is perm[starts[k]:starts[k+1]]). ``fluid_starts``
+    (the same length) counts the fluid particles (``tag`` FLUID or INLET) before each bucket, so that a
+    pass tells from two loads per row of cells, not from every candidate, whether a particle
+    has fluid near: buckets a..b hold fluid_starts[b + 1] − fluid_starts[a]."""
     starts[:] = 0
+    fluid_starts[:] = 0
     n = keys.shape[0]
     for i in range(n):
         starts[keys[i] + 1] += 1
+        fluid_starts[keys[i] + 1] += 1 if tag[i] == FLUID or tag[i] == INLET else 0
     for k in range(nkeys + 1):
         starts[k + 1] += starts[k]
+        fluid_starts[k + 1] += fluid_starts[k]
     fill = starts[:-1].copy()
     for i in range(n):
         k = keys[i]
         perm[fill[k]] = i
         fill[k] += 1
-
-
-@njit(parallel=True, **JIT)
-def count_fluid_per_cell(tag, cell_start, out):
-    """``out[c]`` = number of FLUID particles in cells before c of a sorted cell list (an
-    exclusive prefix sum, length ncells + 2 like ``cell_start``): cells a..b hold
-    out[b + 1] − out[a] fluid particles, so a pass tells from two loads per row of cells, not
-    from every candidate, whether a particle has fluid near."""
-    out[0] = 0
-    for c in prange(out.shape[0] - 1):
-        k = 0
-        for j in range(cell_start[c], cell_start[c + 1]):
-            k += 1 if tag[j] == FLUID else 0
-        out[c + 1] = k
-    for c in range(out.shape[0] - 1):
-        out[c + 1] += out[c]
 
 
 class CellList:
@@ -219,8 +209,9 @@ class CellList:
         self.cell_start = np.empty(grid.ncells + 2, dtype=np.int64)
         self.fluid_start = np.zeros(grid.ncells + 2, dtype=np.int64)
 
-    def build(self, particles) -> int:
-        """Sort ``particles`` (a :class:`ParticleArrays` with ``pos``, ``tag``) by cell.
+    def build(self, particles, skip: tuple[str, ...] = ()) -> int:
+        """Sort ``particles`` (a :class:`ParticleArrays` with ``pos``, ``tag``) by cell; the
+        arrays named in ``skip`` are not reordered (the caller overwrites them before reading).
 
         Afterwards ``particles.cell`` holds each particle's key, ``self.cell_start`` the
         first index of each cell and ``self.fluid_start`` the fluid count before it. Returns the number
@@ -234,13 +225,12 @@ class CellList:
         else:
             lost = assign_cells_3d(particles.pos, particles.tag, g.lo[0], g.lo[1], g.lo[2], hi[0], hi[1], hi[2],
                                    1.0 / g.slab, 1.0 / g.cell_size, g.ncx, g.ncy, g.ncz, self.keys)
-        counting_sort(self.keys, g.ncells, self.perm, self.cell_start)
+        counting_sort(self.keys, g.ncells, self.perm, self.cell_start, particles.tag, self.fluid_start)
         if "cell" not in particles:
             particles.add("cell", self.keys.copy())
         else:
             particles.cell[:] = self.keys
-        particles.permute(self.perm)
-        count_fluid_per_cell(particles.tag, self.cell_start, self.fluid_start)
+        particles.permute(self.perm, skip)
         return lost
 
 

@@ -137,10 +137,12 @@ class ParticleArrays:
     def names(self):
         return list(self._fields)
 
-    def permute(self, perm: np.ndarray) -> None:
-        """Reorder every array so that new index k holds old particle ``perm[k]``."""
+    def permute(self, perm: np.ndarray, skip: tuple[str, ...] = ()) -> None:
+        """Reorder every array so that new index k holds old particle ``perm[k]``; arrays
+        named in ``skip`` (and transient ones) are left as they are, for a caller that
+        overwrites them before reading them."""
         for name, arr in self._fields.items():
-            if name in self._transient:
+            if name in self._transient or name in skip:
                 continue
             key = (arr.shape, arr.dtype.str)
             out = self._scratch.pop(key, None)

@@ -134,3 +134,60 @@ def test_stage_breakdown_counts_the_builds_a_step_does(tmp_path):
     assert out["step_total"] >= out["rates_pass"]
     assert out["particles"] == sim.n_total
     assert sim.output is None  # the timing writer is closed again
+
+
+def test_3d_continuity_rates_equal_a_brute_force_sum(tmp_path):
+    """The 3-D rates pass (spread-block particle loop, row windows, wall rows without fluid
+    skipped) gives every fluid and wall particle the continuity rate Dρ_i = Σ_j m_j v_ij·∇W_ij
+    of a brute-force sum over all pairs (walls: over fluid j only), in a state where the
+    fluid has moved along the walls for 40 steps."""
+    from sphkit.physics.kernels import wendland_c2_fq
+    from sphkit.physics.wcsph import MODE_CONTINUITY
+
+    cfg = load_config(Path(__file__).resolve().parents[1] / "benchmarks" / "dam_break_3d.yaml",
+                      ["case.dx=0.0125", "run.threads=2", f"output.path={tmp_path / 'b.nc'}"])
+    sim = Simulation(cfg)
+    _run_steps(sim, 40, 0.5 * sim.scales.dt0)
+    sim.evaluate()
+    pa = sim.particles
+    inv_h, radius, dw_norm = sim.params["kp"][0], sim.params["kp"][1], sim.params["kp"][3]
+    fluid = pa.tag == 0
+    walls = sim.tag_mode[pa.tag] == MODE_CONTINUITY
+    assert fluid.sum() > 500 and walls.sum() > 1000
+    pos, vel = pa.pos.T, pa.vel.T
+    fq = np.vectorize(wendland_c2_fq, otypes=[float])
+    expected = np.zeros(pa.n)
+    for i in np.flatnonzero(fluid | walls):
+        x_ij = pos[i] - pos
+        r = np.sqrt((x_ij ** 2).sum(1))
+        near = (r < radius) & (fluid if walls[i] else True)
+        f = dw_norm * inv_h * fq(r[near] * inv_h)
+        expected[i] = (pa.mass[near] * f * ((vel[i] - vel[near]) * x_ij[near]).sum(1)).sum()
+    scale = np.abs(expected[fluid]).max()
+    assert np.abs(expected[walls]).max() > 1e-3 * scale  # the walls do get fluid rates
+    np.testing.assert_allclose(pa.drho[fluid | walls], expected[fluid | walls], rtol=0, atol=1e-9 * scale)
+
+
+def test_build_of_an_evaluation_reorders_what_a_pass_before_the_rates_reads():
+    """A build at the start of an evaluation leaves drho and acc unordered (the rates pass
+    overwrites both), unless a pass of an earlier phase reads one of them; a pass after
+    the rates (or one that only writes it) does not count."""
+    from sphkit.particles import ParticleArrays
+    from sphkit.physics.wcsph import PassSpec, unread_before_rates
+
+    def spec(phase, args, source):
+        return PassSpec("p", "f", f"def f({', '.join(args)}):\n    {source}\n", args, phase, "-")
+
+    assert unread_before_rates([]) == ("drho", "acc")
+    assert unread_before_rates([spec("wall_fields", ("acc", "out"), "out[0] = acc[0, 0]")]) == ("drho",)
+    assert unread_before_rates([spec("corrections", ("drho", "out"), "out[0] = drho[0]")]) == ("acc",)
+    assert unread_before_rates([spec("post_rates", ("acc", "drho", "out"), "out[0] = acc[0, 0] + drho[0]")]) == ("drho", "acc")
+    assert unread_before_rates([spec("fields", ("acc",), "acc[0, 0] = 1.0")]) == ("drho", "acc")
+
+    pa = ParticleArrays(2, 4)
+    pa.add("rho", np.arange(4.0))
+    pa.add("acc", np.arange(8.0).reshape(2, 4))
+    perm = np.array([2, 0, 3, 1])
+    pa.permute(perm, skip=("acc",))
+    np.testing.assert_array_equal(pa.rho, [2.0, 0.0, 3.0, 1.0])
+    np.testing.assert_array_equal(pa.acc, np.arange(8.0).reshape(2, 4))

@@ -27,7 +27,7 @@ def count_pass():
     body = neighbour_pass("count_pass", ARGS, "nc = 0\nids = 0\n",
                           "if r2 > 0.0 or pid[j] != pid[i]:\n    nc += 1\n    ids += pid[j]\n",
                           "count[i] = nc\nidsum[i] = ids\n", dim=3)
-    src = "from math import sqrt\nimport numpy as np\nfrom numba import njit, prange\n" + body
+    src = "from math import gcd, sqrt\nimport numpy as np\nfrom numba import njit, prange\n" + body
     return load_generated(expand_vectors(src, 3), (), prefix="test_windows").count_pass
 
 
@@ -126,7 +126,7 @@ def _candidates(pos, lo, hi, r, sub):
     no distance test."""
     body = neighbour_pass("candidate_pass", ("pos", *grid_args(3), "kp", "out"), "nc = 0\n", "nc += 1\n",
                           "out[i] = nc\n", branch_free=True, dim=3)
-    src = "from math import sqrt\nimport numpy as np\nfrom numba import njit, prange\n" + body
+    src = "from math import gcd, sqrt\nimport numpy as np\nfrom numba import njit, prange\n" + body
     f = load_generated(expand_vectors(src, 3), (), prefix="test_windows").candidate_pass
     grid, pa, cells = built(pos, lo, hi, r, sub, 0.02)
     out = np.zeros(pos.shape[1], np.int64)

@@ -122,7 +122,7 @@ _BUILTINS = {"min", "max", "abs", "float", "int", "bool", "range", "len", "sum",
 #: locals of the pass templates themselves: no snippet may assign them
 TEMPLATE_LOCALS = {"n", "c", "cx", "cy", "cz", "cxy", "ncxy", "base", "row", "layer", "sentinel", "rs2",
                    "dw_norm", "n_near", "n_fluid", "mf", "pi", "rad2", "ja", "jb", "q", "win", "win2", "zl", "ez",
-                   "yl", "ey", "w2", "w", "row_start", "slabs"}
+                   "yl", "ey", "w2", "w", "row_start", "slabs", "bsz", "nblk", "stride", "slot", "blk"}
 
 
 class TermError(ValueError):

@@ -47,6 +47,35 @@ JIT_FLAGS = ("parallel=True, cache=True, error_model='numpy', fastmath="
 #: signed integers in arithmetic (int64 ⊕ uint64 is float64 in numba); indexing is fine.
 J_RANGE = "range(np.uint64(cell_start[ja]), np.uint64(cell_start[jb + 1]))"
 
+def particle_loop(body: str, dim: int, n: str = "n") -> str:
+    """The ``prange`` over particles i = 0 … ``n`` − 1 around ``body`` (source at 8 spaces,
+    as directly under ``for i in prange(n):`` in a function).
+
+    numba's OpenMP layer splits a ``prange`` statically into one contiguous range per
+    thread. In 3-D, cell-sorted particles are far from uniform in cost along the index (a
+    wall particle without fluid near costs a few % of a fluid particle; sorted z-major, the
+    fluid sits in the low indices), so contiguous halves are unbalanced: 6.2 against 4.3 ms
+    for the two halves of the 3-D dam break's rates pass (benchmarks/RESULTS.md). There
+    iteration ``slot`` takes block (slot · stride) mod nblk of ``bsz`` particles (at most
+    1024, at least 64, about n/32), stride ≈ 0.618 nblk coprime to nblk: a one-to-one map
+    under which any contiguous range of iterations, whatever the thread count, covers
+    blocks spread over the whole index range (the golden-ratio sequence). In 2-D the plain
+    loop measured as fast or faster, so it stays. Every i is computed by the same code from
+    the same inputs either way: results do not depend on the split.
+    """
+    if dim == 2:
+        return f"    for i in prange({n}):\n" + body
+    return (f"    bsz = min(1024, max(64, {n} // 32))\n"
+            f"    nblk = ({n} + bsz - 1) // bsz\n"
+            f"    stride = max(1, int(0.6180339887 * nblk))\n"
+            f"    while gcd(stride, nblk) != 1:\n"
+            f"        stride += 1\n"
+            f"    for slot in prange(nblk):\n"
+            f"        blk = (slot * stride) % nblk\n"
+            f"        for i in range(blk * bsz, min(blk * bsz + bsz, {n})):\n"
+            + textwrap.indent(body, "    "))
+
+
 #: the tag modes the integrators and the rates pass act on (array ``tag_mode`` indexed by tag)
 MODE_FIXED = 0  #: neither moved nor integrated (e.g. a repulsive row, Adami walls)
 MODE_CONTINUITY = 1  #: density by the continuity equation from fluid neighbours, not moved
@@ -66,6 +95,19 @@ PHASE_MEANING = {
     "integrate": "the integrator's updates (called by the integrator component)",
     "filters": "periodic passes after every N-th step, on a fresh neighbour build",
 }
+
+
+#: the rates pass's outputs: it zeroes both for every particle before any pair sum
+RATES_OUTPUTS = ("drho", "acc")
+
+
+def unread_before_rates(passes) -> tuple[str, ...]:
+    """The rates pass's outputs that no pass of an earlier phase among ``passes`` (PassSpecs)
+    reads: a neighbour build at the start of an evaluation need not reorder these, since the
+    rates pass overwrites them before anything reads them."""
+    before = PHASES.index("rates")
+    read = set().union(*(pass_arrays(ps)[0] for ps in passes if PHASES.index(ps.phase) < before))
+    return tuple(a for a in RATES_OUTPUTS if a not in read)
 
 
 def base_args(dim: int) -> tuple[str, ...]:
@@ -231,18 +273,19 @@ def neighbour_pass(func: str, args: tuple[str, ...], i_setup: str, pair: str, i_
         raise ValueError(f"neighbour pass {func!r} needs argument(s) {missing}")
     pair = "r = sqrt(r2)\n" + textwrap.dedent(pair).strip("\n")
     body = pair if branch_free else "if r2 < rad2:\n" + textwrap.indent(pair, "    ")
+    loop_body = (f"        c = cell[i]\n"
+                 f"        if c == sentinel or not ({i_filter}):\n"
+                 f"            continue\n"
+                 f"        x_i[k] = pos[k, i]\n"
+                 f"{_indent(i_setup, 8)}{_indent(cell_of_i(dim), 8)}"
+                 f"{_indent(candidates(body, dim, radius=radius), 8)}{_indent(i_final, 8)}")
     return f'''
 @njit({JIT_FLAGS})
 def {func}({", ".join(args)}):
     n = pos.shape[1]
     rad2 = ({radius}) * ({radius})
     sentinel = cell_start.shape[0] - 2
-    for i in prange(n):
-        c = cell[i]
-        if c == sentinel or not ({i_filter}):
-            continue
-        x_i[k] = pos[k, i]
-{_indent(i_setup, 8)}{_indent(cell_of_i(dim), 8)}{_indent(candidates(body, dim, radius=radius), 8)}{_indent(i_final, 8)}'''
+{particle_loop(loop_body, dim)}'''
 
 
 def _code_at(terms: list[Term], point: str, spaces: int) -> str:
@@ -385,12 +428,16 @@ def _wall_source(wall_tags: list[str], dim: int) -> str:
     fluid neighbours only; '' if no tag is continuity-evolved."""
     if not wall_tags:
         return ""
-    # branch-free as the fluid loop: the fluid test is a select, not a branch
-    wall_pair = candidates("""
+    # branch-free as the fluid loop: the fluid test is a select, not a branch; a row whose
+    # cells hold no fluid (behind the wall face) is skipped from the prefix counts
+    wall_pair = row_ranges(dim, f"""if fluid_start[jb + 1] - fluid_start[ja] > 0:
+    for j in {J_RANGE}:
+        x_ij[k] = x_i[k] - pos[k, j]
+        r2 = dot(x_ij, x_ij)
         mf = mass[j] if tag[j] == FLUID else 0.0
         f = mf * dw_norm * inv_h * kernel_fq(sqrt(r2) * inv_h)
         drho_i += f * sum((v_i[m] - vel[m, j]) * x_ij[m] for m in dims)
-        """, dim)
+""")
     return f'''        elif tag_mode[tag_i] == {MODE_CONTINUITY}:
             # continuity-evolved wall particle: continuity from fluid neighbours only; most
             # wall particles have no fluid in the cells around them, which the per-cell counts tell
@@ -464,12 +511,28 @@ def generate(components: dict, dim: int, terms: list[Term], tags=None) -> PassSo
             f"{ps.name!r}" for ps in extra_passes if ps.func in dup))
     order = check_phase_order(extra_passes)
     pass_sources = "\n".join(textwrap.dedent(ps.source) for ps in extra_passes)
+    rates_body = f"""        tag_i = tag[i]
+        c = cell[i]
+        drho[i] = 0.0
+        acc[k, i] = 0.0
+        if c == sentinel:
+            continue
+        x_i[k] = pos[k, i]
+        v_i[k] = vel[k, i]
+        rho_i = rho[i]
+        pr2_i = pr2[i]
+{_indent(cell_of_i(dim), 8)}        drho_i = 0.0
+        acc_i[k] = 0.0
+        if tag_mode[tag_i] == {MODE_MOVES}:
+{_fluid_source(terms, dim)}            acc[k, i] = acc_i[k] + g[k]
+{_wall_source(wall_tags, dim)}        drho[i] = drho_i
+"""
     source = f'''"""Generated by sphkit.physics.wcsph; do not edit.
 dim: {dim}
 components: {", ".join(f"{s}={c.kind}" for s, c in components.items())}
 terms: {", ".join(t.name for t in terms) or "-"}
 """
-from math import sqrt, acos, cos
+from math import sqrt, acos, cos, gcd
 
 import numpy as np
 from numba import njit, prange
@@ -493,23 +556,7 @@ def rates_pass({", ".join(args)}):
     rs2 = kp[1] * kp[1]
     dw_norm = kp[3]
     sentinel = cell_start.shape[0] - 2
-    for i in prange(n):
-        tag_i = tag[i]
-        c = cell[i]
-        drho[i] = 0.0
-        acc[k, i] = 0.0
-        if c == sentinel:
-            continue
-        x_i[k] = pos[k, i]
-        v_i[k] = vel[k, i]
-        rho_i = rho[i]
-        pr2_i = pr2[i]
-{_indent(cell_of_i(dim), 8)}        drho_i = 0.0
-        acc_i[k] = 0.0
-        if tag_mode[tag_i] == {MODE_MOVES}:
-{_fluid_source(terms, dim)}            acc[k, i] = acc_i[k] + g[k]
-{_wall_source(wall_tags, dim)}        drho[i] = drho_i
-
+{particle_loop(rates_body, dim)}
 {pass_sources}
 '''
     if any(t.prescribed_tags for t in terms):

@@ -21,7 +21,8 @@ DX, W, U = 0.002, 0.04, 2.0
 RHO0 = 1000.0
 
 
-def config(tmp_path, name, walls=False, threads=1, t_end=0.1, ramp=0.02, capacity_factor=1.1):
+def config(tmp_path, name, walls=False, threads=1, t_end=0.1, ramp=0.02, capacity_factor=1.1, slip="no_slip",
+           boundary=None):
     bodies = [{"kind": "inlet", "name": "gate", "a": [0.0, 0.0], "b": [0.0, W], "direction": [1.0, 0.0],
                "speed": U, "ramp": ramp, "capacity_factor": capacity_factor}]
     if walls:
@@ -32,9 +33,9 @@ def config(tmp_path, name, walls=False, threads=1, t_end=0.1, ramp=0.02, capacit
         "case": {"kind": "scene", "dx": DX, "speed": U, "depth": W, "gravity": 0.0,
                  "domain_lo": [-0.05, -0.03], "domain_hi": [0.45, W + 0.03], "bodies": bodies},
         "kernel": {"kind": "wendland_c2", "h_factor": 1.3},
-        "boundary": {"kind": "dummy"},
+        "boundary": boundary or {"kind": "dummy"},
         "eos": {"kind": "tait", "c0": "auto", "c0_factor": 10},
-        "viscosity": {"kind": "artificial", "alpha": 0.1},
+        "viscosity": {"kind": "artificial", "alpha": 0.1, "walls": slip},
         "integrator": {"kind": "predictor_corrector", "t_end": t_end},
         "output": {"every": 0.005, "path": str(tmp_path / f"{name}.nc")},
         "run": {"threads": threads, "progress": False, "guard": {"max_lost_fraction": 1.0}},
@@ -128,18 +129,36 @@ def test_inflow_mass_diagnostic(jets):
     assert abs(m_in[-1] - want) <= RHO0 * W * DX * 1.01
 
 
-def test_channel_mass_flux(tmp_path, validation_report):
-    """Between dummy-wall plates: the flux downstream of the gate is ρ0 U w within 1 %."""
-    ds, sim = run(config(tmp_path, "channel", walls=True, t_end=0.2))
+@pytest.mark.parametrize("walls", ["dummy", "adami_free_slip"])
+def test_channel_mass_flux(tmp_path, validation_report, walls):
+    """Between two plates: the flux downstream of the gate is ρ0 U w within 1 %.
+
+    With ``adami_free_slip`` walls (wall pressure extrapolated from the fluid, Adami et al.
+    2012, and no artificial viscosity against the walls) the flow leaving the buffer stays a
+    plug: the core runs at U within 5 %, every lattice row across the channel is filled (no
+    gap at the walls) and the cross-stream velocity stays small. With the default dummy walls
+    (density by continuity) the walls start dry and gain density as the fluid arrives. They
+    push the stream off: it leaves a gap of about one support at each wall and runs faster
+    in what is left (1.24 U measured; docs/user_guide.md). That is reported, not asserted."""
+    b = {"kind": "dummy", "pressure": "adami"} if walls == "adami_free_slip" else None
+    slip = "free_slip" if walls == "adami_free_slip" else "no_slip"
+    ds, sim = run(config(tmp_path, "channel", walls=True, t_end=0.2, slip=slip, boundary=b))
     t = ds.time.values
     flux = flux_through(ds, 0.1)
     steady = flux[t[:-1] >= 0.1]
     f = len(t) - 1
     st, pos, vel = ds.state.values[f], ds.position.values[f], ds.velocity.values[f]
-    core = (st == FLUID) & (pos[:, 0] > 0.05) & (pos[:, 0] < 0.15) & (pos[:, 1] > 0.25 * W) & (pos[:, 1] < 0.75 * W)
+    section = (st == FLUID) & (pos[:, 0] > 0.05) & (pos[:, 0] < 0.15)
+    core = section & (pos[:, 1] > 0.25 * W) & (pos[:, 1] < 0.75 * W)
+    u_core = float(vel[core, 0].mean() / U)
+    rows = np.histogram(pos[section, 1], np.arange(0.0, W + 1e-9, DX))[0] / (0.1 / DX)
     validation_report({"flux / (rho0 U w)": round(float(steady.mean() / (RHO0 * U * W)), 4),
-                       "core u / U": round(float(vel[core, 0].mean() / U), 3)})
+                       "core u / U": round(u_core, 3), "emptiest row / lattice": round(float(rows.min()), 2)})
     assert abs(steady.mean() / (RHO0 * U * W) - 1) < 0.01
+    if walls == "adami_free_slip":
+        assert abs(u_core - 1.0) < 0.05
+        assert rows.min() > 0.9
+        assert np.abs(vel[section, 1]).max() < 0.05 * U
 
 
 def test_pool_exhausted_stops_the_run_and_keeps_frames(tmp_path):

@@ -75,6 +75,13 @@ class Artificial(Viscosity):
     c0 = 10√(gH)), or ½(c_i + c_j) with c = √(dp/dρ) of each particle's density (``local``,
     as Monaghan writes it and PySPH's ``MomentumEquation`` computes it; needs an equation of
     state that defines c(ρ)).
+
+    ``walls``: at the resolutions SPH can afford, α h c0 is about 10³ times water's viscosity,
+    so no-slip walls grow a numerical boundary layer of Reynolds number U w/ν ~ 10² (the
+    45 mm gate of the annular cavity at 18 m/s, α = 0.1, h = 0.975 mm, c0 = 180 m/s:
+    ν ≈ 2.2·10⁻³ m² s⁻¹, Re ≈ 370) where the real flow has Re ~ 10⁶ and a thin layer;
+    between two plates with Adami walls it carries the core of an inflow to 1.10 U within
+    2.5 channel widths (docs/user_guide.md). ``free_slip`` drops Π_ij for wall neighbours.
     """
 
     kind: Literal["artificial"] = "artificial"
@@ -83,6 +90,11 @@ class Artificial(Viscosity):
     sound_speed: Literal["reference", "local"] = Field(
         "reference", description="c̄_ij in Π_ij: 'reference' = c0; 'local' = ½(c_i + c_j), "
         "c = √(dp/dρ) of the particle's density [-]")
+    walls: Literal["no_slip", "free_slip"] = Field(
+        "no_slip", description="Π_ij between a fluid particle and wall particles: 'no_slip' = as "
+        "between fluid particles, with the wall particle's velocity (zero for fixed walls), so "
+        "that the walls shear the flow with ν ≈ α h c0/(2(d + 2)); 'free_slip' = none, the walls act "
+        "through pressure (and their own wall force) only [-]")
     pair_name: ClassVar[str] = "artificial_pi"
 
     @property
@@ -107,15 +119,19 @@ class Artificial(Viscosity):
                                "fields", "c_i = √(dp/dρ)(ρ_i) for the viscosity's c̄_ij"),)
             arrays = {"cs": (False, np.float64)}
             args = ("vp", "cs")
-            code = {"fluid_i": "visc_ci = cs[i]",
-                    "fluid_momentum": "pij += visc_pi(dot(vv_ij, x_ij), r2, 0.5 * (rho_i + rho_j), "
-                                      "0.5 * (visc_ci + cs[j]), vp)"}
+            pi = "visc_pi(dot(vv_ij, x_ij), r2, 0.5 * (rho_i + rho_j), 0.5 * (visc_ci + cs[j]), vp)"
+            code = {"fluid_i": "visc_ci = cs[i]"}
         else:
-            code = {"fluid_momentum": "pij += visc_pi(dot(vv_ij, x_ij), r2, 0.5 * (rho_i + rho_j), vp)"}
+            code = {}
+            pi = "visc_pi(dot(vv_ij, x_ij), r2, 0.5 * (rho_i + rho_j), vp)"
+        # free slip: a select, not a branch, so that the pair loop stays vectorisable
+        code["fluid_momentum"] = f"pij += {pi}" + (" * (1.0 if tag[j] == FLUID else 0.0)"
+                                                   if self.walls == "free_slip" else "")
         return [Term(
             name="artificial_viscosity",
             description=f"artificial viscosity Π_ij (α = {self.alpha}, β = {self.beta}, "
-                        f"c̄ = {'½(c_i + c_j)' if local else 'c0'})",
+                        f"c̄ = {'½(c_i + c_j)' if local else 'c0'}"
+                        + (", fluid neighbours only: free-slip walls)" if self.walls == "free_slip" else ")"),
             imports=(import_line(__name__, "artificial_pi_local" if local else self.pair_name, "visc_pi"),),
             dependencies=(__name__,),
             args=args,

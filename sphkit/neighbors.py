@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, prange
 
-from sphkit.particles import FLUID, INACTIVE, INLET, LOST
+from sphkit.particles import FLUID, INACTIVE, LOST
 
 JIT = dict(cache=True, error_model="numpy")
 
@@ -178,7 +178,7 @@ def assign_cells_3d(pos, tag, lo0, lo1, lo2, hi0, hi1, hi2, inv_slab, inv_size, 
 def counting_sort(keys, nkeys, perm, starts, tag, fluid_starts):
     """Stable counting sort of ``keys`` in [0, nkeys]: ``perm`` (new → old index) and
     ``starts`` (length nkeys + 2; bucket k is perm[starts[k]:starts[k+1]]). ``fluid_starts``
-    (the same length) counts the fluid particles (``tag`` FLUID or INLET) before each bucket, so that a
+    (the same length) counts the FLUID particles (``tag``) before each bucket, so that a
     pass tells from two loads per row of cells, not from every candidate, whether a particle
     has fluid near: buckets a..b hold fluid_starts[b + 1] − fluid_starts[a]."""
     starts[:] = 0
@@ -186,7 +186,7 @@ def counting_sort(keys, nkeys, perm, starts, tag, fluid_starts):
     n = keys.shape[0]
     for i in range(n):
         starts[keys[i] + 1] += 1
-        fluid_starts[keys[i] + 1] += 1 if tag[i] == FLUID or tag[i] == INLET else 0
+        fluid_starts[keys[i] + 1] += 1 if tag[i] == FLUID else 0
     for k in range(nkeys + 1):
         starts[k + 1] += starts[k]
         fluid_starts[k + 1] += fluid_starts[k]

@@ -511,9 +511,9 @@ def test_3d_grid_with_a_single_interior_cell():
 
 @pytest.mark.parametrize("dim", [2, 3])
 def test_fluid_counts_per_cell_match_the_sorted_tags(dim):
-    """fluid_start[c] is the number of fluid particles (FLUID or an inlet's INLET) the sorted
-    list holds in the cells before c (the rates pass skips a wall particle's neighbour loop,
-    and each row of it, whose cells count 0)."""
+    """fluid_start[c] is the number of FLUID particles the sorted list holds in the cells
+    before c (an inlet's INLET particles not among them): the rates pass skips a continuity
+    wall particle's neighbour loop, and each row of it, whose cells count 0."""
     from sphkit.neighbors import CellGrid, CellList
     from sphkit.particles import INLET
 
@@ -528,7 +528,6 @@ def test_fluid_counts_per_cell_match_the_sorted_tags(dim):
     grid = CellGrid.covering((0.0,) * dim, (1.0,) * dim, 0.13)
     cells = CellList(grid, n)
     cells.build(pa)
-    fluid = (pa.tag == FLUID) | (pa.tag == INLET)
-    per_cell = np.bincount(pa.cell[fluid], minlength=grid.ncells + 1)
+    per_cell = np.bincount(pa.cell[pa.tag == FLUID], minlength=grid.ncells + 1)
     np.testing.assert_array_equal(cells.fluid_start, np.concatenate([[0], np.cumsum(per_cell)]))
-    assert cells.fluid_start[-1] == np.count_nonzero((tags == FLUID) | (tags == INLET))
+    assert cells.fluid_start[-1] == np.count_nonzero(tags == FLUID)

@@ -208,6 +208,35 @@ def tag_arrays(plan) -> tuple[np.ndarray, np.ndarray]:
     return mode, floor
 
 
+def _dry_start_offsets(plan: Plan) -> np.ndarray:
+    """Per wall particle, Σ_j dx^d W over the dry lattice sites (in no wall body's material,
+    holding no particle at the start) for the dummies of boundary models with ``dry_start``
+    (:func:`sphkit.physics.boundaries.dry_site_density`), 0 for every other wall particle."""
+    from sphkit.particles import DUMMY
+    from sphkit.physics.boundaries import dry_site_density
+
+    geo, s = plan.geometry, plan.scales
+    out = np.zeros(geo.walls.shape[1])
+    chosen = [w for w in plan.instances if getattr(w.model, "dry_start", False)]
+    if not chosen:
+        return out
+    solids = [b for w in plan.instances for b in w.bodies]
+
+    def solid(points):
+        mask = np.zeros(points.shape[1], dtype=bool)
+        for b in solids:
+            mask |= b.inside(points, s.dx)
+        return mask
+
+    # sites that hold a particle at the start (fluid, an inlet's buffer, lattice walls) are not dry
+    occupied = np.hstack([geo.fluid, geo.walls[:, geo.wall_tags != INACTIVE]])
+    for w in chosen:
+        mine = geo.wall_tags == w.tag_values[DUMMY]
+        out[mine] = dry_site_density(geo.walls[:, mine], occupied, solid, geo.domain_lo, geo.domain_hi,
+                                     s.dx, plan.components["kernel"], s.h)
+    return out
+
+
 def initial_particles(plan: Plan):
     """The initial :class:`~sphkit.particles.ParticleArrays`: fluid then walls, hydrostatic
     pressure p = ρ0 g (depth) and the density that the EOS gives for it."""
@@ -224,7 +253,9 @@ def initial_particles(plan: Plan):
         vel[:, :nf] = geo.fluid_velocity
     g = math.hypot(*s.gravity)
     p = s.rho0 * g * np.concatenate([geo.fluid_depth, geo.wall_depth])
-    pa.add("rho", eos.density(p, s.c0).astype(np.float64))
+    rho = eos.density(p, s.c0).astype(np.float64)
+    rho[nf:] -= s.rho0 * _dry_start_offsets(plan)
+    pa.add("rho", rho)
     pa.add("p", p.astype(np.float64), transient=True)
     pa.zeros("pr2")  # p/ρ², filled by the pressure pass
     pa._transient.add("pr2")

@@ -413,3 +413,44 @@ def test_clamp_at_pressure_needs_continuity_walls():
         load_config(HYDROSTATIC, ["boundary={kind: dummy, pressure: adami, clamp_at: pressure}"])
     with pytest.raises(ConfigError, match="boundary.clamp_at"):
         load_config(HYDROSTATIC, ["boundary.clamp_at=density"])
+
+
+@pytest.mark.parametrize("boundary", ["{kind: dummy, clamp_at: pressure, dry_start: true}",
+                                      "{kind: coupled_dynamic, dry_start: true}"])
+def test_dry_start_lowers_only_the_walls_that_dry_sites_reach(boundary):
+    """``dry_start``: a wall particle starts at its hydrostatic density minus ρ0 Σ dx² W over
+    the dry fluid-side lattice sites. In the hydrostatic tank (water 0.5 m deep in a 1 m
+    tank), a floor particle under the water whose support holds no dry site starts exactly
+    hydrostatic; a particle of the first side-wall row above the water starts below ρ0, by
+    the kernel sum of the dry half plane beside it (0.2–0.55 of a full sum); its pressure is
+    p(ρ0) = 0, and the densities are not clamped back."""
+    tall = "case.tank=[1.0, 1.0]"
+    ref = _sim(HYDROSTATIC, f"boundary={boundary.replace(', dry_start: true', '')}", tall)
+    sim = _sim(HYDROSTATIC, f"boundary={boundary}", tall)
+    pa, s = sim.particles, sim.scales
+    ra = ref.particles
+    order = np.argsort(ra.pid)
+    rho_ref = ra.rho[order][np.argsort(np.argsort(pa.pid))]
+    wall = pa.tag == DUMMY
+    x, y = pa.pos
+    floor_under_water = wall & (y < 0) & (x > 0.3) & (x < 0.7)
+    first_row = ((x < 0) & (x > -s.dx)) | ((x > 1.0) & (x < 1.0 + s.dx))
+    dry_side = wall & first_row & (y > 0.5 + s.support_radius) & (y < 0.9)
+    assert floor_under_water.sum() > 10 and dry_side.sum() > 20
+    np.testing.assert_array_equal(pa.rho[floor_under_water], rho_ref[floor_under_water])
+    deficit = 1.0 - pa.rho[dry_side] / s.rho0
+    assert np.all((deficit > 0.2) & (deficit < 0.55))
+    sim.integrator.step(sim, 1e-5)
+    sim.update_pressure()
+    pa = sim.particles
+    lowered = (pa.tag == DUMMY) & (pa.rho < s.rho0)
+    assert lowered.sum() >= dry_side.sum() and np.all(pa.p[lowered] == 0.0)
+
+
+def test_dry_start_needs_a_pressure_clamp():
+    from sphkit.config import ConfigError
+
+    with pytest.raises(ConfigError, match="dry_start"):
+        load_config(HYDROSTATIC, ["boundary={kind: dummy, dry_start: true}"])
+    with pytest.raises(ConfigError, match="dry_start"):
+        load_config(HYDROSTATIC, ["boundary={kind: coupled_dynamic, dummy_fields: interpolate, dry_start: true}"])

@@ -129,19 +129,26 @@ def test_inflow_mass_diagnostic(jets):
     assert abs(m_in[-1] - want) <= RHO0 * W * DX * 1.01
 
 
-@pytest.mark.parametrize("walls", ["dummy", "adami_free_slip"])
+CHANNEL_WALLS = {  # name: (boundary, viscosity.walls, plug flow expected)
+    "dummy": ({"kind": "dummy"}, "no_slip", False),
+    "adami_free_slip": ({"kind": "dummy", "pressure": "adami"}, "free_slip", True),
+    "coupled_dynamic_dry_start_free_slip": ({"kind": "coupled_dynamic", "dry_start": True}, "free_slip", True),
+}
+
+
+@pytest.mark.parametrize("walls", list(CHANNEL_WALLS))
 def test_channel_mass_flux(tmp_path, validation_report, walls):
     """Between two plates: the flux downstream of the gate is ρ0 U w within 1 %.
 
-    With ``adami_free_slip`` walls (wall pressure extrapolated from the fluid, Adami et al.
-    2012, and no artificial viscosity against the walls) the flow leaving the buffer stays a
-    plug: the core runs at U within 5 %, every lattice row across the channel is filled (no
-    gap at the walls) and the cross-stream velocity stays small. With the default dummy walls
-    (density by continuity) the walls start dry and gain density as the fluid arrives. They
-    push the stream off: it leaves a gap of about one support at each wall and runs faster
-    in what is left (1.24 U measured; docs/user_guide.md). That is reported, not asserted."""
-    b = {"kind": "dummy", "pressure": "adami"} if walls == "adami_free_slip" else None
-    slip = "free_slip" if walls == "adami_free_slip" else "no_slip"
+    With walls that read ρ0 once fluid rests next to them (Adami et al. 2012 extrapolated
+    walls, or the paper's coupled dynamic walls with ``dry_start``) and no artificial
+    viscosity against the walls, the flow leaving the buffer stays a plug: the core runs at U
+    within 5 %, every lattice row across the channel is filled (no gap at the walls) and the
+    cross-stream velocity stays small. Continuity walls that start at ρ0 (default ``dummy``)
+    gain density as the fluid arrives. They push the stream off: it leaves a gap of 2 dx at
+    each wall and runs faster in what is left (1.15 U measured;
+    docs/user_guide.md). That is reported, not asserted."""
+    b, slip, plug = CHANNEL_WALLS[walls]
     ds, sim = run(config(tmp_path, "channel", walls=True, t_end=0.2, slip=slip, boundary=b))
     t = ds.time.values
     flux = flux_through(ds, 0.1)
@@ -155,7 +162,7 @@ def test_channel_mass_flux(tmp_path, validation_report, walls):
     validation_report({"flux / (rho0 U w)": round(float(steady.mean() / (RHO0 * U * W)), 4),
                        "core u / U": round(u_core, 3), "emptiest row / lattice": round(float(rows.min()), 2)})
     assert abs(steady.mean() / (RHO0 * U * W) - 1) < 0.01
-    if walls == "adami_free_slip":
+    if plug:
         assert abs(u_core - 1.0) < 0.05
         assert rows.min() > 0.9
         assert np.abs(vel[section, 1]).max() < 0.05 * U

@@ -127,6 +127,15 @@ class Tank(WallBody):
             return tank_walls(self.size[0], self.size[1], layers)
         return box_walls(self.size, layers)
 
+    def inside(self, points, dx=None):
+        """Points (d, n) beyond an inner face: below the floor or outside the side walls (at
+        any height: the tank's walls and what lies behind them are no place for fluid)."""
+        lateral = self.size[:-1]
+        out = points[-1] < 0.0
+        for a, width in enumerate(lateral):
+            out |= (points[a] < 0.0) | (points[a] > width)
+        return out
+
 
 class SolidBlock(WallBody):
     """A solid rectangle [lo, lo + size] (2-D) inside the fluid, e.g. an obstacle or an

@@ -186,6 +186,54 @@ class Boundary(Component):
         return -math.inf
 
 
+_DRY_START_DOC = (
+    "continuity-evolved walls start at the hydrostatic density minus ρ0 Σ_j dx^d W(x_w − x_j) over the "
+    "lattice sites on the fluid side that hold no fluid at the start, so that a wall that fluid "
+    "reaches later reads ρ0 once the fluid rests on the lattice next to it; their pressure is then "
+    "clamped, p(max(ρ, ρ0)), not their density. false = they start at the hydrostatic density "
+    "(ρ0 where dry) and gain the density of the fluid that arrives, about 0.2–0.5 ρ0, which pushes "
+    "it off, by 2 dx beside an inflow at 2 m/s [-]")
+
+
+def dry_site_density(wall_pos: np.ndarray, occupied: np.ndarray, solid, lo, hi, dx: float,
+                     kernel, h: float) -> np.ndarray:
+    """Σ_j dx^d W(x_w − x_j) [-] for each wall particle x_w of ``wall_pos`` (d, n) [m] over the
+    dry lattice sites x_j = (i + ½)dx in the box ``lo``–``hi`` [m]: those where ``solid``
+    (points (d, m) → mask of points in wall material) is false and that no particle of
+    ``occupied`` (d, k) [m] (the fluid and an inlet's buffer at the start) sits on (within
+    dx/4). ``kernel``: the kernel component, ``h`` [m] its smoothing length."""
+    dim = wall_pos.shape[0]
+    axes = [np.arange(math.ceil(lo[a] / dx - 0.5), math.floor(hi[a] / dx - 0.5) + 1) for a in range(dim)]
+    shape = tuple(len(ax) for ax in axes)
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=0).reshape(dim, -1)
+    sites = (grid + 0.5) * dx
+    dry = ~solid(sites)
+    if occupied.size:
+        k = np.rint(occupied / dx - 0.5).astype(np.int64)
+        on_site = np.all(np.abs(occupied - (k + 0.5) * dx) < 0.25 * dx, axis=0)
+        k -= np.array([ax[0] for ax in axes])[:, None]
+        inside = on_site & np.all((k >= 0) & (k < np.array(shape)[:, None]), axis=0)
+        dry.reshape(shape)[tuple(k[:, inside])] = False
+    dry = dry.reshape(shape)
+    reach = int(math.ceil(kernel.support * h / dx)) + 1
+    offsets = np.stack(np.meshgrid(*([np.arange(-reach, reach + 1)] * dim), indexing="ij"), axis=0).reshape(dim, -1)
+    out = np.zeros(wall_pos.shape[1])
+    first = np.array([ax[0] for ax in axes])[:, None, None]
+    base = np.rint(wall_pos / dx - 0.5).astype(np.int64) - first[:, :, 0]
+    radius = kernel.support * h
+    chunk = max(64, 2 ** 20 // offsets.shape[1])  # bounded memory: about 10^6 sites at a time
+    for start in range(0, wall_pos.shape[1], chunk):
+        idx = base[:, start:start + chunk, None] + offsets[:, None, :]
+        valid = np.all((idx >= 0) & (idx < np.array(shape)[:, None, None]), axis=0)
+        idx = np.where(valid, idx, 0)
+        r = np.sqrt((((idx + first + 0.5) * dx - wall_pos[:, start:start + chunk, None]) ** 2).sum(axis=0))
+        use = valid & dry[tuple(idx)] & (r < radius)
+        w = np.zeros(r.shape)
+        w[use] = kernel.w(r[use], h, dim)
+        out[start:start + chunk] = w.sum(axis=1) * dx ** dim
+    return out
+
+
 def _auto_layers(layers, support_radius: float, dx: float) -> int:
     # lattice rows at (k + ½)dx, k = 0 … n−1, reach (n − ½)dx behind the face: n = ⌈support/dx⌉
     # rows give a fluid particle at the face (y → 0) its full support
@@ -257,6 +305,8 @@ class Dummy(Boundary):
         "free_slip", description="wall velocity in the viscous term: 'free_slip' = the wall's "
         "own velocity; 'no_slip' = Adami et al. (2012) ghost velocity 2 v_wall − ṽ_fluid"
     )
+    dry_start: bool = Field(False, description="pressure: continuity with clamp_at: pressure only: "
+                            + _DRY_START_DOC)
 
     @model_validator(mode="after")
     def _clamp_at_needs_continuity(self):
@@ -264,6 +314,10 @@ class Dummy(Boundary):
             raise ValueError(f"clamp_at = 'pressure' applies to pressure: continuity only, got "
                              f"pressure: {self.pressure!r} (adami walls clamp their pressure "
                              "with clamp: true); allowed with adami: clamp_at: state")
+        if self.dry_start and not (self.pressure == "continuity" and self.clamp and self.clamp_at == "pressure"):
+            raise ValueError(f"dry_start = true needs pressure: continuity, clamp: true and clamp_at: pressure "
+                             f"(a density floor would undo the start), got pressure: {self.pressure!r}, "
+                             f"clamp: {self.clamp}, clamp_at: {self.clamp_at!r}")
         return self
 
     def wall_density_floor(self, rho0):
@@ -316,14 +370,14 @@ def _dummy_wall_fields_term(adami: bool, no_slip: bool, clamp: bool, dim: int):
     )
 
 
-def _dummy_continuity_term(pressure_clamp: bool):
-    """Term of :class:`Dummy` walls whose density is continuity-evolved (DBC, Crespo et al.
-    2007); with ``pressure_clamp`` their pressure is p(max(ρ, ρ0)) with ρ unclamped (Hughes &
-    Graham 2010), at the pressure pass's ``pressure_rho`` insertion point."""
+def _dummy_continuity_term(pressure_clamp: bool, name: str = "dummy_walls"):
+    """Term of walls whose DUMMY density is continuity-evolved (DBC, Crespo et al. 2007); with
+    ``pressure_clamp`` their pressure is p(max(ρ, ρ0)) with ρ unclamped (Hughes & Graham
+    2010), at the pressure pass's ``pressure_rho`` insertion point."""
     from sphkit.physics.wcsph import Term
 
     return Term(
-        name="dummy_walls", continuity_tags=("DUMMY",),
+        name=name, continuity_tags=("DUMMY",),
         code={"pressure_rho": "rhoe = max(rhoe, ep[0]) if tag_i == DUMMY else rhoe"}
         if pressure_clamp else {},
         pressure_description="walls: p = p(max(ρ, ρ0)), ρ unclamped (Hughes & Graham 2010)"
@@ -467,11 +521,20 @@ class CoupledDynamic(Boundary):
         "continuity", description="dummy density/pressure: 'continuity' = evolved by the "
         "continuity equation (DBC-like); 'interpolate' = Shepard-interpolated fluid pressure, "
         "ρ = EOS⁻¹(p)")
-    clamp: bool = Field(True, description="continuity: clamp dummy density at ρ0 from below; "
-                        "interpolate: clamp interpolated pressure at 0 from below [-]")
+    clamp: bool = Field(True, description="continuity: clamp dummy density at ρ0 from below "
+                        "(with dry_start: their pressure, p(max(ρ, ρ0))); interpolate: clamp "
+                        "interpolated pressure at 0 from below [-]")
+    dry_start: bool = Field(False, description="dummy_fields: continuity with clamp only: " + _DRY_START_DOC)
+
+    @model_validator(mode="after")
+    def _dry_start_needs_continuity(self):
+        if self.dry_start and not (self.dummy_fields == "continuity" and self.clamp):
+            raise ValueError(f"dry_start = true needs dummy_fields: continuity and clamp: true, got "
+                             f"dummy_fields: {self.dummy_fields!r}, clamp: {self.clamp}")
+        return self
 
     def wall_density_floor(self, rho0):
-        return rho0 if self.clamp and self.dummy_fields == "continuity" else -math.inf
+        return rho0 if self.clamp and self.dummy_fields == "continuity" and not self.dry_start else -math.inf
 
     def force_params(self, scales) -> tuple[float, float, float]:
         """``cp`` of :func:`cdsbt_force`: (0.01 c0² [m² s-2], 1/Δd [1/m], 1/(0.75 h) [1/m])."""
@@ -495,7 +558,7 @@ class CoupledDynamic(Boundary):
             pair_near_tags=("REPULSIVE",),
             passes=(_cdsbt_wall_fields_pass(interp, self.clamp, scales.dim),),
             continuity_tags=() if interp else ("DUMMY",),
-        )]
+        )] + ([_dummy_continuity_term(True, name="coupled_dynamic_dry_start")] if self.dry_start else [])
 
     def n_dummy_layers(self, support_radius, dx) -> int:
         return _auto_layers(self.layers, support_radius, dx)

@@ -47,6 +47,7 @@ JIT_FLAGS = ("parallel=True, cache=True, error_model='numpy', fastmath="
 #: signed integers in arithmetic (int64 ⊕ uint64 is float64 in numba); indexing is fine.
 J_RANGE = "range(np.uint64(cell_start[ja]), np.uint64(cell_start[jb + 1]))"
 
+
 def particle_loop(body: str, dim: int, n: str = "n") -> str:
     """The ``prange`` over particles i = 0 … ``n`` − 1 around ``body`` (source at 8 spaces,
     as directly under ``for i in prange(n):`` in a function).

@@ -79,9 +79,9 @@ class Artificial(Viscosity):
     ``walls``: at the resolutions SPH can afford, α h c0 is about 10³ times water's viscosity,
     so no-slip walls grow a numerical boundary layer of Reynolds number U w/ν ~ 10² (the
     45 mm gate of the annular cavity at 18 m/s, α = 0.1, h = 0.975 mm, c0 = 180 m/s:
-    ν ≈ 2.2·10⁻³ m² s⁻¹, Re ≈ 370) where the real flow has Re ~ 10⁶ and a thin layer;
-    between two plates with Adami walls it carries the core of an inflow to 1.10 U within
-    2.5 channel widths (docs/user_guide.md). ``free_slip`` drops Π_ij for wall neighbours.
+    ν ≈ 2.2·10⁻³ m² s⁻¹, Re ≈ 370) where the real flow has Re ~ 10⁶ and a thin layer
+    (measured between two plates: docs/user_guide.md). ``free_slip`` drops Π_ij for wall
+    neighbours.
     """
 
     kind: Literal["artificial"] = "artificial"

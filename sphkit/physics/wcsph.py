@@ -55,8 +55,8 @@ def particle_loop(body: str, dim: int, n: str = "n") -> str:
     numba's OpenMP layer splits a ``prange`` statically into one contiguous range per
     thread. In 3-D, cell-sorted particles are far from uniform in cost along the index (a
     wall particle without fluid near costs a few % of a fluid particle; sorted z-major, the
-    fluid sits in the low indices), so contiguous halves are unbalanced: 6.2 against 4.3 ms
-    for the two halves of the 3-D dam break's rates pass (benchmarks/RESULTS.md). There
+    fluid sits in the low indices), so contiguous halves are unbalanced (measured in
+    benchmarks/RESULTS.md, "3-D: spread blocks"). There
     iteration ``slot`` takes block (slot · stride) mod nblk of ``bsz`` particles (at most
     1024, at least 64, about n/32), stride ≈ 0.618 nblk coprime to nblk: a one-to-one map
     under which any contiguous range of iterations, whatever the thread count, covers

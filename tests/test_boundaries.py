@@ -421,8 +421,8 @@ def test_dry_start_lowers_only_the_walls_that_dry_sites_reach(boundary):
     """``dry_start``: a wall particle starts at its hydrostatic density minus ρ0 Σ dx² W over
     the dry fluid-side lattice sites. In the hydrostatic tank (water 0.5 m deep in a 1 m
     tank), a floor particle under the water whose support holds no dry site starts exactly
-    hydrostatic; a particle of the first side-wall row above the water starts below ρ0, by
-    the kernel sum of the dry half plane beside it (0.2–0.55 of a full sum); its pressure is
+    hydrostatic; a particle of the first side-wall row above the water starts below ρ0 by
+    ρ0 times the kernel sum of the lattice half plane beside it; its pressure is
     p(ρ0) = 0, and the densities are not clamped back."""
     tall = "case.tank=[1.0, 1.0]"
     ref = _sim(HYDROSTATIC, f"boundary={boundary.replace(', dry_start: true', '')}", tall)
@@ -439,7 +439,13 @@ def test_dry_start_lowers_only_the_walls_that_dry_sites_reach(boundary):
     assert floor_under_water.sum() > 10 and dry_side.sum() > 20
     np.testing.assert_array_equal(pa.rho[floor_under_water], rho_ref[floor_under_water])
     deficit = 1.0 - pa.rho[dry_side] / s.rho0
-    assert np.all((deficit > 0.2) & (deficit < 0.55))
+    # beside the dry part of a side wall, the dry sites are the lattice half plane inside the
+    # tank: x_j = (i + ½)dx, i ≥ 0, seen from the first row at dx/2 behind the face
+    i, k = np.meshgrid(np.arange(0, 4), np.arange(-4, 5))
+    r = np.hypot((i + 1.0) * s.dx, k * s.dx)
+    half_plane = (sim.plan.components["kernel"].w(r.ravel(), s.h, 2) * s.dx**2).sum()
+    assert 0.25 < half_plane < 0.4  # measured 0.3146 (Wendland C2, h = 1.3 dx)
+    np.testing.assert_allclose(deficit, half_plane, rtol=1e-12)
     sim.integrator.step(sim, 1e-5)
     sim.update_pressure()
     pa = sim.particles

@@ -84,19 +84,30 @@ def apply_overrides(data: dict, overrides: list[str]) -> dict:
             value = yaml.safe_load(raw)
         except yaml.YAMLError as exc:
             raise ConfigError(f"--set {key}: value {raw!r} is not valid YAML: {exc}") from None
-        parts = key.strip().split(".")
-        node = data
-        for part in parts[:-1]:
-            nxt = node.get(part)
-            if nxt is None:
-                nxt = node[part] = {}
-            if not isinstance(nxt, dict):
-                raise ConfigError(f"--set {key}: {part!r} is not a mapping")
-            node = nxt
-        if parts[-1] == "kind" and node.get("kind") not in (None, value):
-            _keep_fields_of(node, parts[0] if len(parts) == 2 else None, value)
-        node[parts[-1]] = value
+        set_dotted(data, key.strip(), value, where=f"--set {key}")
     return data
+
+
+def set_dotted(data: dict, key: str, value, where: str) -> None:
+    """Set ``data[a][b]... = value`` for ``key`` = "a.b...", in place, creating mappings on the
+    way. A value replaces what is there (a mapping replaces the whole section: change single
+    options with their dotted keys); changing a section's ``kind`` drops the keys the new kind
+    does not accept. ``where`` prefixes error messages."""
+    parts = key.split(".")
+    if not all(parts):
+        raise ConfigError(f"{where}: {key!r} is not a dotted key (e.g. boundary.kind)")
+    node = data
+    for part in parts[:-1]:
+        nxt = node.get(part)
+        if nxt is None:
+            nxt = node[part] = {}
+        if not isinstance(nxt, dict):
+            raise ConfigError(f"{where}: {part!r} is not a mapping")
+        node = nxt
+    last = parts[-1]
+    if last == "kind" and node.get("kind") not in (None, value):
+        _keep_fields_of(node, parts[0] if len(parts) == 2 else None, value)
+    node[last] = copy.deepcopy(value)
 
 
 def _keep_fields_of(section: dict, slot: str | None, kind) -> None:

@@ -32,6 +32,7 @@ BUILTIN_PLUGINS = (
     "sphkit.physics.bodies",
     "sphkit.physics.cavity",
     "sphkit.physics.inlet",
+    "sphkit.analysis.case_metrics",
 )
 
 

@@ -5,9 +5,11 @@ wendland_c4, quintic_spline and a plugin's kinds are compiled and run, not only
 wendland_c2), in 2-D and 3-D where the kind supports it.
 
 The kinds come from :func:`sphkit.registry.default_registry` (built-ins and installed
-entry-point plugins such as sphkit-lucy), for every slot of the registry (the config slots
-and the slot ``body`` of the bodies a ``scene`` case lists), so a new kind is covered without
-editing this file; there is one test per (slot, kind, dimension).
+entry-point plugins such as sphkit-lucy), for every slot of the registry that enters a run
+(the config slots and the slot ``body`` of the bodies a ``scene`` case lists), so a new kind
+is covered without editing this file; there is one test per (slot, kind, dimension). The
+slot ``metric`` holds post-processing of run files, not physics: its kinds are tested on
+hand-made frames in ``tests/test_case_metrics.py``.
 
 Scenes:
 
@@ -104,6 +106,8 @@ REGISTRY = default_registry()
 #: the registry slot that is not a config slot: its kinds enter a scene as bodies of a
 #: ``scene`` case
 BODY_SLOT = "body"
+#: registry slots whose components never enter a run (tested elsewhere)
+NOT_RUN_SLOTS = ("metric",)
 
 
 def base_kind(slot: str, registry=REGISTRY) -> str:
@@ -126,7 +130,7 @@ def _kinds():
     """(slot, kind, dim) of every registered kind of every registry slot: a case of fixed
     dimension in it, every other kind in 2-D and 3-D."""
     out = []
-    for slot in [*SLOTS, *sorted(set(REGISTRY.components) - set(SLOTS))]:
+    for slot in [*SLOTS, *sorted(set(REGISTRY.components) - set(SLOTS) - set(NOT_RUN_SLOTS))]:
         for kind, cls in sorted(REGISTRY.kinds(slot).items()):
             fixed = _fixed_dim(cls) if slot == "case" else None
             out += [(slot, kind, d) for d in ((fixed,) if fixed else (2, 3))]
@@ -530,7 +534,7 @@ def test_every_slot_and_kind_is_covered():
     included (in both dimensions unless it is a case of fixed dimension), and every
     non-default kind of a config slot is in exactly one round, with no other kind of its slot."""
     covered = {(s, k) for s, k, _ in KINDS}
-    for slot in REGISTRY.components:
+    for slot in set(REGISTRY.components) - set(NOT_RUN_SLOTS):
         assert REGISTRY.kinds(slot), slot
         for kind, cls in REGISTRY.kinds(slot).items():
             assert (slot, kind) in covered

@@ -31,6 +31,8 @@ BUILTINS = {
     "eos": ({"tait", "linear"}, "sphkit.physics.eos"),
     "viscosity": ({"artificial", "none"}, "sphkit.physics.viscosity"),
     "integrator": ({"predictor_corrector", "symplectic"}, "sphkit.physics.integrators"),
+    "metric": ({"dam_break_front", "dam_break_height", "hydrostatic_pressure", "jet_impact", "cavity_filling",
+                "mass_balance"}, "sphkit.analysis.case_metrics"),
 }
 #: built-in modules that add kinds to a slot another module also fills: module → (slot, kinds)
 MORE_BUILTINS = {
@@ -121,8 +123,9 @@ def test_every_builtin_slot_has_its_kinds(builtin_registry, slot):
 
 
 def test_slots_match_the_config_model():
-    # every config slot, plus the registry-only slot 'body' (the bodies of a scene)
-    assert set(BUILTINS) == set(SLOTS) | {"body"}
+    # every config slot, plus the registry-only slots 'body' (the bodies of a scene) and
+    # 'metric' (the error figures of a run, computed by ablation studies)
+    assert set(BUILTINS) == set(SLOTS) | {"body", "metric"}
 
 
 def test_provider_attribution_example(builtin_registry):

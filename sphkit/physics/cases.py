@@ -78,6 +78,12 @@ class Case(Component):
         ``margin`` [m] is the depth of the wall layers behind the faces plus one dx."""
         raise NotImplementedError
 
+    def metrics(self) -> list[dict]:
+        """The metric components (``{kind: ...}``, slot ``metric``,
+        :mod:`sphkit.analysis.case_metrics`) that compare a run of this case with its
+        reference; ablation studies compute them for every variant. None by default."""
+        return []
+
     def build(self, wall_layers: list) -> CaseGeometry:
         """The particles of the scene with one wall model for every wall body
         (``wall_layers`` from it; :func:`sphkit.scene.assemble` does the general case)."""
@@ -119,6 +125,9 @@ class DamBreak2D(Case):
 
         return [FluidBlock(name="column", lo=(0.0, 0.0), size=self.column), Tank(name="tank", size=self.tank)]
 
+    def metrics(self):
+        return [{"kind": "dam_break_front"}, {"kind": "dam_break_height"}]
+
     def hydrostatic_depth(self, pos):
         # the column and the walls under it (x < column width) start hydrostatic
         under_column = pos[0] < self.column[0]
@@ -154,6 +163,9 @@ class HydrostaticTank2D(Case):
 
         return [FluidBlock(name="water", lo=(0.0, 0.0), size=(self.tank[0], self.depth)),
                 Tank(name="tank", size=self.tank)]
+
+    def metrics(self):
+        return [{"kind": "hydrostatic_pressure"}]
 
     def hydrostatic_depth(self, pos):
         return np.clip(self.depth - pos[1], 0.0, None)
@@ -230,6 +242,9 @@ class JetImpact2D(Case):
     def domain(self, margin):
         return (-margin, -margin), (self.tank[0] + margin, 2.0 * self.tank[1])
 
+    def metrics(self):
+        return [{"kind": "jet_impact"}]
+
 _GRAVITY_3D = "gravitational acceleration g, pointing −z [m s-2]"
 
 
@@ -271,6 +286,9 @@ class HydrostaticTank3D(Case):
         Lx, Ly, _ = self.tank
         return [FluidBlock(name="water", lo=(0.0, 0.0, 0.0), size=(Lx, Ly, self.depth)),
                 Tank(name="tank", size=self.tank)]
+
+    def metrics(self):
+        return [{"kind": "hydrostatic_pressure"}]
 
     def hydrostatic_depth(self, pos):
         return np.clip(self.depth - pos[2], 0.0, None)
@@ -335,6 +353,9 @@ class DamBreak3D(Case):
 
         return [FluidBlock(name="column", lo=(0.0, self.column_y0(), 0.0), size=self.column),
                 Tank(name="tank", size=self.tank)]
+
+    def metrics(self):
+        return [{"kind": "dam_break_front"}, {"kind": "dam_break_height"}]
 
     def hydrostatic_depth(self, pos):
         a, b, H = self.column
@@ -419,6 +440,15 @@ class Scene(Case):
 
     def reference_depth(self):
         return float(self.depth)
+
+    def metrics(self):
+        """A :class:`~sphkit.analysis.case_metrics.CavityFilling` per cavity body, and the
+        mass balance when the scene has inlets."""
+        bodies = self.bodies()
+        out = [{"kind": "cavity_filling", "body": b.label()} for b in bodies if b.kind == "cavity"]
+        if any(b.role == "source" for b in bodies):
+            out.append({"kind": "mass_balance"})
+        return out
 
     def hydrostatic_depth(self, pos):
         if self.surface is None:

@@ -14,4 +14,19 @@ def open_run(path):
     return _open_run(path)
 
 
-__all__ = ["__version__", "open_run"]
+def open_ablation(path):
+    """The results of a study directory (``sphkit ablate``) as an :class:`xarray.Dataset`
+    along ``variant`` (see :func:`sphkit.ablation.open_ablation`)."""
+    from sphkit.ablation import open_ablation as _open_ablation
+
+    return _open_ablation(path)
+
+
+def open_ablation_runs(path, variants=None, combine: bool = False):
+    """The run files of a study's variants (see :func:`sphkit.ablation.open_ablation_runs`)."""
+    from sphkit.ablation import open_ablation_runs as _open_ablation_runs
+
+    return _open_ablation_runs(path, variants, combine)
+
+
+__all__ = ["__version__", "open_run", "open_ablation", "open_ablation_runs"]

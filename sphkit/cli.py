@@ -1,4 +1,4 @@
-"""The ``sphkit`` command line: run, validate, plan, plugins, schema."""
+"""The ``sphkit`` command line: run, ablate, report, validate, plan, plugins, schema, plot."""
 
 from __future__ import annotations
 
@@ -41,6 +41,49 @@ def cmd_run(args) -> int:
     )
     if args.json:
         print(json.dumps(summary))
+    return 0
+
+
+def cmd_ablate(args) -> int:
+    from sphkit.ablation import run_study
+    from sphkit.config.variants import load_study
+    from sphkit.executors import ExecutorError
+
+    study = load_study(args.config, args.set or [])
+    if args.validate_only:
+        for v in study.variants:
+            print(v.name)
+        print(f"{args.config}: {len(study.variants)} variants, all valid", file=sys.stderr)
+        return 0
+    out = args.out or f"out/ablation/{study.name}"
+    if args.metrics_only:
+        from sphkit.ablation import recompute_metrics
+
+        recompute_metrics(study, out)
+        return 0
+    try:
+        records = run_study(study, out, executor=args.executor, workers=args.workers,
+                            threads_per_worker=args.threads_per_worker, address=args.address,
+                            retry_failed=args.retry_failed, progress=False if args.no_progress else None)
+    except ExecutorError as exc:
+        print(f"sphkit ablate: {exc}", file=sys.stderr)
+        return 2
+    bad = [f"{r['name']} ({r['state']})" for r in records if r.get("state") != "ok"]
+    print(f"sphkit ablate: {len(records) - len(bad)} of {len(records)} variants ok"
+          + (f"; not ok: {', '.join(bad)}" if bad else "")
+          + f"; results: sphkit.open_ablation({out!r}), report: sphkit report {out}", file=sys.stderr)
+    return 0
+
+
+def cmd_report(args) -> int:
+    from sphkit.analysis.report import write_report
+
+    try:
+        path = write_report(args.dir, out_dir=args.out, snapshot_field=args.field)
+    except FileNotFoundError as exc:
+        print(f"sphkit report: {exc}", file=sys.stderr)
+        return 2
+    print(path)
     return 0
 
 
@@ -126,6 +169,33 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true", help="log lines instead of a progress bar")
     p.add_argument("--json", action="store_true", help="print the run summary as JSON on stdout")
     p.set_defaults(func=cmd_run)
+    p = sub.add_parser(
+        "ablate", help="run every variant of a study (a config with a variants: block)",
+        description="Expand and validate every variant of the study, then run those without a finished "
+        "result in DIR (resume: a killed study loses only the runs in flight). Each variant writes "
+        "DIR/runs/NAME.nc, its metrics and a record; 'sphkit report DIR' draws the comparison.")
+    _add_config_args(p)
+    p.add_argument("--executor", choices=("serial", "local", "dask"),
+                   help="serial (this process), local (an embedded dask LocalCluster of processes) or dask "
+                   "(an existing cluster at --address); default: the study's executor.kind, else local")
+    p.add_argument("--address", metavar="tcp://HOST:PORT", help="scheduler address for --executor dask")
+    p.add_argument("--workers", type=int, metavar="N",
+                   help="local: worker processes (default: cores / threads per worker, at most the variants)")
+    p.add_argument("--threads-per-worker", type=int, metavar="K",
+                   help="numba threads of each variant's run (default: 1 on a cluster, all cores serial); "
+                   "local: workers × K must not exceed the cores")
+    p.add_argument("--out", metavar="DIR", help="study directory (default: out/ablation/STUDY)")
+    p.add_argument("--retry-failed", action="store_true", help="rerun variants that failed or blew up before")
+    p.add_argument("--validate-only", action="store_true", help="expand and validate, print the variants, run nothing")
+    p.add_argument("--metrics-only", action="store_true",
+                   help="compute the finished variants' metrics again from their run files; run nothing")
+    p.add_argument("--no-progress", action="store_true", help="a line per finished variant instead of a bar")
+    p.set_defaults(func=cmd_ablate)
+    p = sub.add_parser("report", help="write DIR/report.md with tables and plots of a study's results")
+    p.add_argument("dir", metavar="DIR", help="study directory written by 'sphkit ablate'")
+    p.add_argument("--out", metavar="OUTDIR", help="where report.md, figures/ and results.nc go (default: DIR)")
+    p.add_argument("--field", default="speed", help="field of the side-by-side snapshots (default: speed)")
+    p.set_defaults(func=cmd_report)
     p = sub.add_parser("validate", help="check a config without running it")
     _add_config_args(p)
     p.set_defaults(func=cmd_validate)

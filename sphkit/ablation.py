@@ -49,16 +49,25 @@ def study_paths(out_dir: Path, stem: str) -> dict[str, str]:
             "log_path": str(out_dir / "logs" / f"{stem}.log")}
 
 
-def _tasks(study: Study, out_dir: Path, threads: int) -> list[dict]:
+def _tasks(study: Study, out_dir: Path, threads: int = 1) -> list[dict]:
+    """The :func:`~sphkit.executors.run_variant` task of every variant, its run writing into
+    ``out_dir`` with ``threads`` numba threads (:func:`_with_threads` changes them)."""
     tasks = []
     for v in study.variants:
         paths = study_paths(out_dir, v.stem)
         config = dict(v.config)
         config["output"] = {**config["output"], "path": paths["run_path"]}
-        config["run"] = {**config.get("run", {}), "threads": threads, "progress": False}
-        tasks.append({"name": v.name, "stem": v.stem, "config": config, "config_hash": v.config_hash,
-                      "threads": threads, "metrics": study.metrics, **paths})
+        config["run"] = {**config.get("run", {}), "progress": False}
+        tasks.append(_with_threads({"name": v.name, "stem": v.stem, "config": config, "config_hash": v.config_hash,
+                                    "metrics": study.metrics, **paths}, threads))
     return tasks
+
+
+def _with_threads(task: dict, threads: int) -> dict:
+    """``task`` with its run's numba thread count (``run.threads`` of its config) set."""
+    task["threads"] = threads
+    task["config"]["run"] = {**task["config"].get("run", {}), "threads": threads}
+    return task
 
 
 def write_manifest(study: Study, out_dir: Path) -> None:
@@ -135,24 +144,26 @@ def run_study(study: Study, out_dir: str | Path, executor: str | None = None, wo
               progress: bool | None = None, log=None) -> list[dict]:
     """Run the study's variants that have no finished record into ``out_dir``; return every
     variant's record in the study's order. Settings not given come from the study file's
-    ``executor:`` section; ``executor`` defaults to ``local``."""
+    ``executor:`` section when its kind is the one used (``executor`` defaults to that kind,
+    else ``local``): ``--executor serial`` on a study written for ``local`` takes none of its
+    worker settings."""
     log = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
     out_dir = Path(out_dir)
     opts = dict(study.executor)
     kind = executor or opts.get("kind", "local")
-    workers = workers if workers is not None else opts.get("workers")
-    threads = threads_per_worker if threads_per_worker is not None else opts.get("threads_per_worker")
-    address = address if address is not None else opts.get("address")
     unknown = sorted(set(opts) - {"kind", "workers", "threads_per_worker", "address"})
     if unknown:
         from sphkit.executors import ExecutorError
 
         raise ExecutorError(f"executor: unknown key(s) {unknown}; allowed keys: kind, workers, "
                             "threads_per_worker, address")
+    if kind != opts.get("kind", "local"):
+        opts = {}
+    workers = workers if workers is not None else opts.get("workers")
+    threads = threads_per_worker if threads_per_worker is not None else opts.get("threads_per_worker")
+    address = address if address is not None else opts.get("address")
     write_manifest(study, out_dir)
-    # the thread count is part of each task; the executor fixes it
-    probe_tasks = _tasks(study, out_dir, 1)
-    todo, done = pending(probe_tasks, retry_failed)
+    todo, done = pending(_tasks(study, out_dir), retry_failed)
     records = {r["name"]: r for r in done}
     log(f"sphkit ablate: {study.name}: {len(study.variants)} variants, {len(done)} finished before, "
         f"{len(todo)} to run; results in {out_dir}")
@@ -160,8 +171,7 @@ def run_study(study: Study, out_dir: str | Path, executor: str | None = None, wo
         ex = make_executor(kind, workers=workers, threads_per_worker=threads, address=address, n_tasks=len(todo))
         try:
             log(f"sphkit ablate: executor {ex.describe()}")
-            names = {t["name"] for t in todo}
-            tasks = [t for t in _tasks(study, out_dir, ex.threads) if t["name"] in names]
+            tasks = [_with_threads(t, ex.threads) for t in todo]
             show = progress if progress is not None else sys.stderr.isatty()
             failed_before = sum(r.get("state") != "ok" for r in done)
             with StudyProgress(len(study.variants), len(done), failed_before,
@@ -184,7 +194,7 @@ def recompute_metrics(study: Study, out_dir: str | Path, log=None) -> list[dict]
     log = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
     out_dir = Path(out_dir)
     out = []
-    for task in _tasks(study, out_dir, 1):
+    for task in _tasks(study, out_dir):
         rec = read_record(Path(task["record_path"]))
         if rec is None or rec.get("state") not in FINISHED_STATES or rec.get("config_hash") != task["config_hash"]:
             log(f"{task['name']}: not finished for this config; left out")
@@ -224,7 +234,8 @@ def open_ablation(out_dir: str | Path):
 
     Coordinates: ``variant`` (names), one per varied key (``set`` for named sets, the dotted
     key of each grid key: numbers as floats, others as labels) and ``case`` (the case kind).
-    Variables: ``status`` (ok, blew_up, failed, running or missing), ``error``, the cost
+    Variables: ``status`` (ok, blew_up, failed, running, missing, or stale: the record is of
+    another config than the study's now), ``error``, the cost
     figures of :data:`RECORD_FIELDS` and every metric scalar (nan where a variant lacks it),
     each with units and long_name; a metric that is an error against a reference carries
     ``error_metric = 1``. Attribute ``study``: the study's name.
@@ -243,7 +254,8 @@ def open_ablation(out_dir: str | Path):
     data = {
         "status": ("variant", np.array([r.get("state", "missing") if r.get("config_hash") in (None, v["config_hash"])
                                         else "stale" for r, v in zip(recs, variants)], dtype=object),
-                   {"long_name": "ok, blew_up (a guard stopped it), failed, running or missing"}),
+                   {"long_name": "ok, blew_up (a guard stopped it), failed, running, missing or stale "
+                                 "(a record of another config)"}),
         "error": ("variant", np.array([r.get("error") or "" for r in recs], dtype=object),
                   {"long_name": "why the variant stopped or failed"}),
     }

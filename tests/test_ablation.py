@@ -299,6 +299,19 @@ def test_a_killed_study_resumes_and_skips_the_finished_variants(tmp_path):
     assert list(open_ablation(out).status.values) == ["ok"] * 3
 
 
+def test_the_study_executor_settings_apply_to_its_own_kind_only(tmp_path):
+    path = _study(tmp_path, BASE + "executor: {kind: local, workers: 2, threads_per_worker: 1}\n"
+                  "variants: [{name: one}]\n")
+    logs: list[str] = []
+    (rec,) = run_study(load_study(path), tmp_path / "out", executor="serial", progress=False, log=logs.append)
+    assert rec["state"] == "ok" and rec["pid"] == os.getpid()
+    assert any(f"executor serial, {available_cores()} thread" in line for line in logs)
+    bad = _study(tmp_path, BASE + "executor: {kind: local, worker: 2}\nvariants: [{name: one}]\n", "bad.yaml")
+    with pytest.raises(ExecutorError, match=r"unknown key\(s\) \['worker'\]"):
+        run_study(load_study(bad), tmp_path / "out2", progress=False, log=logs.append)
+    assert not (tmp_path / "out2").exists()
+
+
 def test_cli_ablate_validate_only_lists_the_variants(tmp_path, capsys):
     from sphkit.cli import main
 

@@ -245,6 +245,7 @@ class JetImpact2D(Case):
     def metrics(self):
         return [{"kind": "jet_impact"}]
 
+
 _GRAVITY_3D = "gravitational acceleration g, pointing −z [m s-2]"
 
 

@@ -65,10 +65,9 @@ def interior_sum(dx: float) -> float:
 
 
 def cavity(region, thin, dx):
-    """The cavity as the module builds it: the region without the thin walls' plates."""
-    if not thin:
-        return region
-    return region.difference(shapely.union_all([ln.buffer((0.5 + 1e-9) * dx, quad_segs=64) for ln in thin]))
+    """The cavity as the module builds it: the region without the thin walls' plates and
+    without specks (:func:`sphkit.geometry.walls.cavity`)."""
+    return walls_cavity(region, dx, thin=thin)
 
 
 def sum_errors(region, thin, layers, dx, clearance, origin=(0.0, 0.0), far=(), pack=False, sampling="auto"):
@@ -128,9 +127,15 @@ def check_spacing(region, thin, model, dx, origin=(0.0, 0.0)):
     fluid = fill_fluid(region, dx, thin=thin, origin=origin, clearance=c)
     assert len(walls) > 0 and fluid.shape[1] > 0
     assert min_pair_distance(walls.pos, dx) >= 0.5 * dx * (1 - SPACING_TOL)
-    # the realised spacing along each layer is never below the layer's spacing
+    # the realised spacing along each layer is never below the layer's spacing, except for a
+    # particle that stands alone for a whole ring shorter than one spacing (round a pin
+    # thinner than s/π: its spacing is the ring's length, its volume ℓ·s); such a particle
+    # has no other particle of its layer within s
     s = np.array([layers[i].spacing for i in walls.layer])
-    assert np.all(walls.spacing >= s * (1 - 1e-9))
+    for i in np.flatnonzero(walls.spacing < s * (1 - 1e-9)):
+        same = np.flatnonzero((walls.layer == walls.layer[i]) & (np.arange(len(walls)) != i))
+        gaps = np.hypot(*(walls.pos[:, same] - walls.pos[:, i:i + 1]))
+        assert gaps.size == 0 or gaps.min() >= s[i] * (1 - 1e-9), (i, walls.spacing[i], s[i], gaps.min())
     cav = cavity(region, thin, dx)
     wp = shapely.points(walls.pos.T)
     depth_inside = np.where(shapely.contains_xy(cav, walls.pos[0], walls.pos[1]),
@@ -463,6 +468,19 @@ def test_spacing_repulsive_row_on_the_face(spacing):
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 def test_spacing_on_random_geometry(region, origin, model):
     check_spacing(region, [], MODELS[model], DX, origin=origin)
+
+
+def test_a_sliver_of_the_region_gets_no_wall():
+    """A part of the region far smaller than a particle (a sliver left by polygon operations)
+    is dropped from the cavity: no wall particle is placed in it, and the rest is unchanged."""
+    dx = 0.01
+    box = shapely.box(0.0, 0.0, 0.3, 0.2)
+    sliver = shapely.Polygon([(0.4, 0.1), (0.4002, 0.1), (0.4001, 0.1002)])  # area 2e-4 dx²
+    layers = layers_of(MODELS["coupled_dynamic"], dx)
+    alone = sample_walls(box, [], layers, dx)
+    both = sample_walls(shapely.MultiPolygon([box, sliver]), [], layers, dx)
+    np.testing.assert_array_equal(both.pos, alone.pos)
+    assert walls_cavity(shapely.MultiPolygon([box, sliver]), dx).equals(walls_cavity(box, dx))
 
 
 def test_curve_layers_volume_and_realised_spacing():

@@ -408,9 +408,25 @@ def _cavity(region, lines, dx):
             fluid = shapely.union_all([g for g in shapely.get_parts(fluid) if isinstance(g, Polygon)])
     else:
         fluid = shapely.from_wkb(shapely.to_wkb(region))  # a copy: prepare() caches on the object
+    fluid = _without_specks(fluid, dx)
     fluid = shapely.orient_polygons(fluid)
     shapely.prepare(fluid)
     return fluid
+
+
+#: parts of a cavity smaller than this [dx²] hold no fluid particle and get no wall: slivers
+#: that polygon operations leave (a part needs a lattice site about ½ dx clear of its faces)
+SPECK_AREA = 0.01
+
+
+def _without_specks(fluid, dx):
+    """``fluid`` without its polygon parts of area below ``SPECK_AREA``·dx² (all of it if
+    every part is that small)."""
+    parts = [g for g in shapely.get_parts(fluid) if isinstance(g, Polygon)]
+    kept = [g for g in parts if g.area >= SPECK_AREA * dx * dx]
+    if not kept or len(kept) == len(parts):
+        return fluid
+    return kept[0] if len(kept) == 1 else MultiPolygon(kept)
 
 
 def _sites(bounds, dx, origin) -> np.ndarray:

@@ -162,28 +162,77 @@ def _allowed_keys(model_cls, loc: tuple, data: dict) -> list[str] | None:
         kind = node.get("kind") if isinstance(node, dict) else None
         match = [c for c in candidates if "kind" in c.model_fields and c.model_fields["kind"].default == kind]
         cls = (match or candidates or [None])[0]
-    return sorted(cls.model_fields) if cls is not None else None
+    return sorted(f.alias or name for name, f in cls.model_fields.items()) if cls is not None else None
+
+
+def _kinds_at(model_cls, loc: tuple, data: dict) -> list[str]:
+    """The ``kind`` tags of the discriminated union at ``loc`` (for 'kind is missing')."""
+    cls, node = model_cls, data
+    for i, item in enumerate(loc):
+        fields = cls.model_fields if cls is not None else {}
+        if isinstance(node, dict) and node.get("kind") == item and item not in fields:
+            continue  # the discriminator tag pydantic inserts into the location
+        if item not in fields:
+            return []
+        members = [a for a in _flat_args(fields[item].annotation) if hasattr(a, "model_fields")]
+        node = node.get(item) if isinstance(node, dict) else None
+        if i == len(loc) - 1:
+            return sorted(c.model_fields["kind"].default for c in members if "kind" in c.model_fields)
+        kind = node.get("kind") if isinstance(node, dict) else None
+        cls = next((c for c in members if "kind" in c.model_fields and c.model_fields["kind"].default == kind),
+                   members[0] if members else None)
+    return []
+
+
+def _flat_args(ann) -> list:
+    """``ann`` and the members of its unions, ``Annotated`` and ``Optional`` wrappers, flattened."""
+    from typing import get_args
+
+    args = get_args(ann)
+    if not args:
+        return [ann]
+    return [x for a in args for x in _flat_args(a)]
 
 
 def format_validation_error(exc: ValidationError, data: dict, model_cls, registry=None) -> str:
     """The errors of ``exc`` as YAML paths with the offending value and what is allowed; where a
     kind is unknown and ``registry`` lists plugins not in use (blocked, or failed to load), they
     are named, since one of them may provide it."""
+    from sphkit.config.base import NO_VALUE, InvalidValue
+
     entries: dict[str, list[str]] = {}
     unknown_kind = False
     for err in exc.errors():
         path, value, _ = _yaml_path(err["loc"], data)
         msg = err["msg"]
-        if err["type"] == "extra_forbidden":
+        cause = (err.get("ctx") or {}).get("error")
+        shown = None  # " = value" after the path, unless a branch below decides otherwise
+        if isinstance(cause, InvalidValue):
+            # a validator's error about one key: name that key, not the whole section
+            path, _, _ = _yaml_path(tuple(err["loc"]) + cause.key, data)
+            shown = "" if cause.value is NO_VALUE else f" = {cause.value!r}"
+            msg = cause.message
+        elif err["type"] == "value_error" and cause is not None:
+            msg = str(cause)  # without pydantic's "Value error, " prefix
+        elif err["type"] == "finite_number":
+            msg = "inf and nan are not allowed: give a finite number"
+        elif err["type"] == "extra_forbidden":
             allowed = _allowed_keys(model_cls, err["loc"], data)
             msg = f"unknown key {err['loc'][-1]!r}" + (f"; allowed keys: {', '.join(allowed)}" if allowed else "")
         elif err["type"] == "union_tag_invalid":
             path, value = f"{path}.kind", (value or {}).get("kind") if isinstance(value, dict) else value
             msg = f"unknown kind; allowed kinds: {err['ctx']['expected_tags']}"
             unknown_kind = True
+        elif err["type"] == "union_tag_not_found":
+            path, shown = f"{path}.kind", ""
+            kinds = _kinds_at(model_cls, err["loc"], data)
+            msg = "required key is missing (it selects the component)" + (
+                f"; allowed kinds: {', '.join(repr(k) for k in kinds)}" if kinds else "")
         elif err["type"] == "missing":
             msg = "required key is missing"
-        shown = "" if err["type"] == "missing" else f" = {value!r}"
+            shown = ""
+        if shown is None:
+            shown = f" = {value!r}"
         msgs = entries.setdefault(f"{path}{shown}", [])
         if msg not in msgs:
             msgs.append(msg)

@@ -8,9 +8,9 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Union
 
-from pydantic import Field, create_model
+from pydantic import Field, create_model, model_validator
 
-from sphkit.config.base import Section
+from sphkit.config.base import NO_VALUE, InvalidValue, Section
 
 #: slot → default kind (None: the slot must be given)
 SLOTS: dict[str, str | None] = {
@@ -27,7 +27,8 @@ SLOTS: dict[str, str | None] = {
 
 
 class Output(Section):
-    """Where and how often frames are written."""
+    """Where and how often frames are written. Frame 0 and the frame at ``integrator.t_end`` are
+    always written, so ``every`` longer than the run is allowed (those two frames only)."""
 
     every: float = Field(gt=0, description="simulated time between frames [s]")
     path: str = Field("out/run.nc", description="netCDF4 output file (relative to the working directory)")
@@ -64,6 +65,71 @@ def _slot_annotation(classes: list[type]):
 _MODELS: dict[int, tuple[object, type]] = {}
 
 
+def _check_inlet_buffers(scene, support: float) -> None:
+    """Each inlet's buffer (rows upstream of its gate, one kernel ``support`` [m] deep with
+    layers: auto) inside the sides of the domain the scene gives (an automatic side is the
+    bodies' box, known only once the geometry is built)."""
+    import numpy as np
+
+    lo, hi = scene.domain_lo, scene.domain_hi
+    for i, body in enumerate(scene.bodies()):
+        if body.role != "source" or not hasattr(body, "buffer_sites"):
+            continue
+        buf = body.buffer_sites(support, scene.dx)
+        below = lo is not None and not np.all(buf >= np.asarray(lo)[:, None])
+        above = hi is not None and not np.all(buf < np.asarray(hi)[:, None])
+        if below or above:
+            side, corner = ("domain_lo", lo) if below else ("domain_hi", hi)
+            reach = buf.min(axis=1) if below else buf.max(axis=1)
+            raise InvalidValue(("case", "bodies", i), NO_VALUE, f"inlet {body.label()!r}: its buffer "
+                               f"({body.n_layers(support, scene.dx)} rows of {scene.dx:g} m upstream of the gate) "
+                               f"reaches outside the domain: it spans to {[round(float(x), 12) for x in reach]}, "
+                               f"beyond case.{side} = {list(corner)}; allowed: a case.{side} that holds the buffer")
+
+
+def _check_consistency(config):
+    """Contradictions between slots, found before any geometry is built; each error names one
+    key (:class:`~sphkit.config.base.InvalidValue` with its path from the top)."""
+    from sphkit.physics.boundaries import Repulsive
+
+    case, kernel, eos = config.case, config.kernel, config.eos
+    reach = kernel.support * kernel.h_factor  # the support radius in units of dx
+    boundaries = [(("boundary",), config.boundary)]
+    if "bodies_" in type(case).model_fields:  # a scene: wall bodies may name their own model
+        from sphkit.scene import resolve_boundary
+
+        boundaries += [(("case", "bodies", i, "boundary"), resolve_boundary(b.boundary))
+                       for i, b in enumerate(case.bodies()) if getattr(b, "boundary", None) is not None]
+    for key, model in boundaries:
+        if isinstance(model, Repulsive) and model.r0 > reach * (1 + 1e-12):
+            raise InvalidValue(key + ("r0",), model.r0, f"the repulsive force's cut-off r0·dx exceeds the kernel "
+                               f"support radius support × h_factor = {kernel.support:g} × {kernel.h_factor:g} = "
+                               f"{reach:g} dx (kernel {kernel.kind!r}), so the force would be truncated; "
+                               f"allowed: r0 ≤ {reach:g} (or a larger kernel.h_factor)")
+    if "bodies_" in type(case).model_fields and (case.domain_lo is not None or case.domain_hi is not None):
+        _check_inlet_buffers(case, reach * case.dx)
+    if getattr(eos, "c0", "auto") != "auto":
+        try:
+            speed = float(case.expected_speed())
+        except NotImplementedError:
+            speed = 0.0
+        if eos.c0 <= speed:
+            raise InvalidValue(("eos", "c0"), eos.c0, f"the sound speed does not exceed the largest speed expected "
+                               f"in the flow, {speed:g} m/s (case {case.kind!r}): the flow would be supersonic, "
+                               f"far from weakly compressible; allowed: c0 > {speed:g} m/s, about 10× it "
+                               f"(c0: auto gives c0_factor × {speed:g} m/s)")
+    fills = [name for name in config.run.until if name.startswith("fill_fraction")]
+    cavities = [b.label() for b in case.bodies() if b.kind == "cavity"] if fills else []
+    known = (["fill_fraction"] + [f"fill_fraction_{c}" for c in cavities]) if cavities else []
+    for name in fills:
+        if name not in known:
+            raise InvalidValue(("run", "until", name), config.run.until[name],
+                               (f"no cavity body of that name; allowed: {known}" if cavities else
+                                "the scene has no cavity body, so no fill fraction; allowed: no fill_fraction")
+                               + " or another per-frame diagnostic of the scene")
+    return config
+
+
 def _build(registry) -> type:
     fields: dict[str, Any] = {}
     for slot, default in SLOTS.items():
@@ -79,7 +145,9 @@ def _build(registry) -> type:
     fields["output"] = (Output, Field(..., description="output section"))
     fields["run"] = (RunSettings, Field(default_factory=RunSettings, description="engine settings"))
     fields["name"] = (str | None, Field(None, description="a label for this run"))
-    model = create_model("RunConfig", __base__=Section, **fields)
+    model = create_model("RunConfig", __base__=Section,
+                         __validators__={"_consistent": model_validator(mode="after")(_check_consistency)},
+                         **fields)
     model.__doc__ = "A complete sphkit run: one component per slot plus output and run settings."
     return model
 

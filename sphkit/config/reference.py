@@ -467,7 +467,9 @@ def config_reference_markdown(registry=None) -> str:
            "every kind registered for it and each kind's parameters, the sections without a kind and "
            "the nested models they use. Units are SI, as the parameters' descriptions state them "
            "(`-` and `1`: dimensionless; `dx`: multiples of the particle spacing). A **required** key "
-           "has no default; unknown keys are errors.", "",
+           "has no default; unknown keys are errors, and so are numbers that are not finite (inf, nan). "
+           "Checks across keys (a column that does not fit in its tank, a kernel support that reaches no "
+           "neighbour, ...) are listed in [the user guide](user_guide.md#invalid-configurations).", "",
            f"{_PLUGINS_LINE}: " + (", ".join(f"`{d}`" for d in dists) if dists else "none") + ".", "",
            "Contents:", "", "- [Top level](#top-level)"]
     for slot in slots:

@@ -111,6 +111,13 @@ class FluidBlock(FluidBody):
     lo: tuple[float, ...] = Field(description="lower corner [m] (2 or 3 components)")
     size: tuple[Positive, ...] = Field(description="extent [m] along each axis")
 
+    @model_validator(mode="after")
+    def _velocity_dim(self):
+        if self.velocity is not None and len(self.velocity) != len(self.size):
+            raise ValueError(f"velocity has {len(self.velocity)} components and size {len(self.size)}; "
+                             f"allowed: velocity with {len(self.size)} components (the dimension) or null")
+        return self
+
     def sites(self, dx):
         if self.dim == 2:
             return fill_rectangle(self.lo[0], self.lo[1], self.size[0], self.size[1], dx)

@@ -8,16 +8,36 @@ the lattice, the cell grid, dt) is derived from it in :mod:`sphkit.scheduler`, s
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 from typing import Annotated, ClassVar, Literal
 
 import numpy as np
 from pydantic import Field, PrivateAttr, model_validator
 
-from sphkit.config.base import Component
+from sphkit.config.base import NO_VALUE, Component, InvalidValue
 from sphkit.plugins import hookimpl
 
 Positive = Annotated[float, Field(gt=0)]
+
+
+def _does_not_fit(inner, outer, axes: str, inner_key: str, outer_key: str) -> str | None:
+    """Why the box ``inner`` does not fit in ``outer`` (None: it fits), for the message of the
+    key that holds ``inner``."""
+    over = [f"{axis}: {i:g} > {o:g}" for axis, i, o in zip(axes, inner, outer) if i > o]
+    if not over:
+        return None
+    return (f"does not fit in {outer_key} {list(outer)} m ({', '.join(over)}); "
+            f"allowed: {inner_key} ≤ {outer_key} along every axis")
+
+
+def _too_coarse(dx: float, what: str, lengths) -> InvalidValue | None:
+    """The error on ``dx`` when it puts fewer than 4 particles across the smallest of
+    ``lengths`` (None: fine)."""
+    if min(lengths) >= 4 * dx:
+        return None
+    return InvalidValue("dx", dx, f"dx = {dx} m is too coarse for {what} (need at least 4 particles across); "
+                        f"allowed: dx ≤ {min(lengths) / 4:g} m")
 
 
 @dataclass
@@ -106,11 +126,12 @@ class DamBreak2D(Case):
 
     @model_validator(mode="after")
     def _column_fits(self):
-        if self.column[0] > self.tank[0] or self.column[1] > self.tank[1]:
-            raise ValueError(f"column {list(self.column)} does not fit in tank {list(self.tank)}")
-        if min(self.column) < 4 * self.dx:
-            raise ValueError(f"dx = {self.dx} m is too coarse for column {list(self.column)} m "
-                             "(need at least 4 particles across)")
+        why = _does_not_fit(self.column, self.tank, "xy", "column", "tank")
+        if why:
+            raise InvalidValue("column", list(self.column), f"column {list(self.column)} m {why}")
+        err = _too_coarse(self.dx, f"column {list(self.column)} m", self.column)
+        if err:
+            raise err
         return self
 
     def expected_speed(self):
@@ -147,9 +168,12 @@ class HydrostaticTank2D(Case):
     @model_validator(mode="after")
     def _depth_fits(self):
         if self.depth > self.tank[1]:
-            raise ValueError(f"depth {self.depth} m exceeds tank height {self.tank[1]} m")
-        if self.depth < 4 * self.dx:
-            raise ValueError(f"dx = {self.dx} m is too coarse for depth {self.depth} m")
+            raise InvalidValue("depth", self.depth, f"depth {self.depth} m exceeds the tank height tank[1] = "
+                               f"{self.tank[1]} m; allowed: depth ≤ tank[1]")
+        err = _too_coarse(self.dx, f"tank {list(self.tank)} m with depth {self.depth} m (width and depth)",
+                          (self.tank[0], self.depth))
+        if err:
+            raise err
         return self
 
     def expected_speed(self):
@@ -212,12 +236,14 @@ class JetImpact2D(Case):
 
     @model_validator(mode="after")
     def _slab_fits(self):
-        if self.slab[0] > self.tank[0] or self.gap * self.dx + self.slab[1] > self.tank[1]:
-            raise ValueError(f"slab {list(self.slab)} m at {self.gap} dx above the floor does not fit "
-                             f"in tank {list(self.tank)} m")
-        if min(self.slab) < 4 * self.dx:
-            raise ValueError(f"dx = {self.dx} m is too coarse for slab {list(self.slab)} m "
-                             "(need at least 4 particles across)")
+        extent = (self.slab[0], self.gap * self.dx + self.slab[1])
+        if extent[0] > self.tank[0] or extent[1] > self.tank[1]:
+            raise InvalidValue("slab", list(self.slab), f"slab {list(self.slab)} m at gap × dx = {self.gap:g} × "
+                               f"{self.dx:g} m above the floor (top at {extent[1]:g} m) does not fit in tank "
+                               f"{list(self.tank)} m; allowed: slab width ≤ tank[0] and gap·dx + slab height ≤ tank[1]")
+        err = _too_coarse(self.dx, f"slab {list(self.slab)} m", self.slab)
+        if err:
+            raise err
         return self
 
     def expected_speed(self):
@@ -269,10 +295,12 @@ class HydrostaticTank3D(Case):
     @model_validator(mode="after")
     def _depth_fits(self):
         if self.depth > self.tank[2]:
-            raise ValueError(f"depth {self.depth} m exceeds the tank height tank[2] = {self.tank[2]} m")
-        if min(self.tank[0], self.tank[1], self.depth) < 4 * self.dx:
-            raise ValueError(f"dx = {self.dx} m is too coarse for tank {list(self.tank)} m with depth "
-                             f"{self.depth} m (need at least 4 particles across length, breadth and depth)")
+            raise InvalidValue("depth", self.depth, f"depth {self.depth} m exceeds the tank height tank[2] = "
+                               f"{self.tank[2]} m; allowed: depth ≤ tank[2]")
+        err = _too_coarse(self.dx, f"tank {list(self.tank)} m with depth {self.depth} m (length, breadth and "
+                          "depth)", (self.tank[0], self.tank[1], self.depth))
+        if err:
+            raise err
         return self
 
     def expected_speed(self):
@@ -329,13 +357,12 @@ class DamBreak3D(Case):
 
     @model_validator(mode="after")
     def _column_fits(self):
-        over = [f"{axis}: {c} > {t}" for axis, c, t in zip("xyz", self.column, self.tank) if c > t]
-        if over:
-            raise ValueError(f"column {list(self.column)} m does not fit in tank {list(self.tank)} m "
-                             f"({', '.join(over)})")
-        if min(self.column) < 4 * self.dx:
-            raise ValueError(f"dx = {self.dx} m is too coarse for column {list(self.column)} m "
-                             "(need at least 4 particles across width, breadth and height)")
+        why = _does_not_fit(self.column, self.tank, "xyz", "column", "tank")
+        if why:
+            raise InvalidValue("column", list(self.column), f"column {list(self.column)} m {why}")
+        err = _too_coarse(self.dx, f"column {list(self.column)} m (width, breadth and height)", self.column)
+        if err:
+            raise err
         return self
 
     def expected_speed(self):
@@ -375,6 +402,30 @@ class DamBreak3D(Case):
 
 
 
+def _body_error(msg: str, items: list) -> InvalidValue:
+    """A :func:`sphkit.scene.validate_bodies` error ("bodies[i] (name).key: what") as an error
+    of the scene whose path is that body's key (``case.bodies[i] (name).key: what``); ``items``
+    are the scene's raw bodies."""
+    m = re.match(r"(bodies(?:\[(\d+)\])?(?: \([^)]*\))?(?:\.[^\s:]+)?): (.*)", msg, re.S)
+    if not m:
+        return InvalidValue("bodies", NO_VALUE, msg)
+    where, index, what = m.groups()
+    where = re.sub(r"\.[a-z]+-[\w-]+(\[[^\]]*\])?", "", where)  # pydantic's labels of union members
+    if where.endswith(".(body)"):  # an error of the whole body, whose value it repeats
+        where, what = where[: -len(".(body)")], what.removeprefix("Value error, ").split(" (got {")[0]
+    if where == "bodies":
+        return InvalidValue("bodies", NO_VALUE, what)
+    if what.startswith("Extra inputs are not permitted") and index is not None and "." in where:
+        from sphkit.registry import default_registry
+
+        item = items[int(index)]
+        cls = default_registry().kinds("body").get(item.get("kind")) if isinstance(item, dict) else None
+        if cls is not None and where.count(".") == 1:
+            what += f"; allowed keys: {', '.join(sorted(f.alias or k for k, f in cls.model_fields.items()))}"
+    # the path as validate_bodies writes it (with the body's name): a label, not a key to look up
+    return InvalidValue((where,), NO_VALUE, what)
+
+
 class Scene(Case):
     """A scene given as a list of bodies in the config (:mod:`sphkit.physics.bodies`): fluid
     regions (``fluid_block``) and wall bodies (``tank``, ``solid_block``, plugins' kinds),
@@ -404,19 +455,76 @@ class Scene(Case):
     def _bodies_valid(self):
         from sphkit.scene import validate_bodies
 
-        models = validate_bodies(self.bodies_)
+        try:
+            models = validate_bodies(self.bodies_)
+        except ValueError as exc:
+            raise _body_error(str(exc), self.bodies_) from None
         dims = {m.dim for m in models}
         if len(dims) != 1:
-            raise ValueError(f"bodies have coordinates of different dimensions {sorted(dims)}")
+            raise InvalidValue("bodies", NO_VALUE, f"bodies have coordinates of different dimensions "
+                               f"{sorted(dims)}; allowed: all 2-D or all 3-D")
         if not any(m.role in ("fluid", "source") for m in models):
-            raise ValueError("bodies: no fluid body and no source (add e.g. {kind: fluid_block, lo: [...], "
-                             "size: [...]} or an inlet)")
+            raise InvalidValue("bodies", NO_VALUE, "no fluid body and no source (add e.g. {kind: fluid_block, "
+                               "lo: [...], size: [...]} or an inlet)")
         (d,) = dims
         for key in ("domain_lo", "domain_hi"):
             v = getattr(self, key)
             if v is not None and len(v) != d:
-                raise ValueError(f"{key} has {len(v)} components, the bodies are {d}-D")
+                raise InvalidValue(key, list(v), f"{key} has {len(v)} components, the bodies are {d}-D; "
+                                   f"allowed: {d} components")
+        self._check_domain(models)
         return self
+
+    def _check_domain(self, models) -> None:
+        """Contradictions of the explicit domain and of the inlets with the bodies that can be
+        decided without building geometry: an empty domain box, a fluid block or an inlet
+        gate outside the given domain side (its fluid would be lost at once), and an inlet
+        gate inside a tank's or a solid block's solid (its fluid would start in the wall).
+        Cavities are not checked: their outlines are only built with the scene."""
+        from sphkit.physics.bodies import FluidBlock, SolidBlock, Tank
+        from sphkit.physics.inlet import Inlet
+
+        lo, hi = self.domain_lo, self.domain_hi
+        if lo is not None and hi is not None and any(a >= b for a, b in zip(lo, hi)):
+            raise InvalidValue("domain_hi", list(hi), f"the domain box is empty: domain_lo = {list(lo)}; "
+                               "allowed: domain_hi > domain_lo along every axis")
+        tol = 1e-9 * self.dx
+
+        def outside(points) -> str | None:
+            for x in points:
+                for axis, v in enumerate(x):
+                    if lo is not None and v < lo[axis] - tol:
+                        return f"{v:g} < domain_lo[{axis}] = {lo[axis]:g}"
+                    if hi is not None and v > hi[axis] + tol:
+                        return f"{v:g} > domain_hi[{axis}] = {hi[axis]:g}"
+            return None
+
+        for i, body in enumerate(models):
+            if isinstance(body, FluidBlock):
+                far = tuple(a + s for a, s in zip(body.lo, body.size))
+                why = outside([body.lo, far])
+                if why:
+                    raise InvalidValue(("bodies", i, "lo"), list(body.lo), f"fluid block {body.label()!r} "
+                                       f"[lo, lo + size] leaves the domain ({why}); its particles would be "
+                                       "lost at once; allowed: inside [domain_lo, domain_hi]")
+            if not isinstance(body, Inlet):
+                continue
+            for key in ("a", "b"):
+                why = outside([getattr(body, key)])
+                if why:
+                    raise InvalidValue(("bodies", i, key), list(getattr(body, key)), f"inlet {body.label()!r}: "
+                                       f"the gate end {key} lies outside the domain ({why}); allowed: inside "
+                                       "[domain_lo, domain_hi]")
+            # points of the gate, its ends pulled in by dx/2: a gate may end on a wall face
+            a, b, w = np.asarray(body.a, float), np.asarray(body.b, float), body.width()
+            inset = min(0.5 * self.dx, 0.25 * w) / w
+            gate = np.stack([a + t * (b - a) for t in np.linspace(inset, 1.0 - inset, 5)], axis=1)
+            for j, wall in enumerate(models):
+                if isinstance(wall, (Tank, SolidBlock)) and wall.dim == 2 and wall.inside(gate, self.dx).any():
+                    raise InvalidValue(("bodies", i), NO_VALUE, f"inlet {body.label()!r}: the gate a = "
+                                       f"{list(body.a)}, b = {list(body.b)} lies (partly) inside the solid of "
+                                       f"bodies[{j}] ({wall.label()}), so its fluid would start in the wall; "
+                                       "allowed: a gate in the fluid region or on a wall face")
 
     #: the validated bodies, built once: geometry bodies cache their outlines (CAD files are
     #: read once per scene, not once per call)

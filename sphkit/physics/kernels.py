@@ -12,7 +12,7 @@ from typing import ClassVar, Literal
 
 import numpy as np
 from numba import njit
-from pydantic import Field
+from pydantic import Field, field_validator
 
 from sphkit.config.base import Component
 from sphkit.plugins import hookimpl
@@ -27,7 +27,21 @@ class Kernel(Component):
     #: support radius in units of h
     support: ClassVar[float] = 2.0
 
-    h_factor: float = Field(1.3, gt=0.5, le=4.0, description="smoothing length h / dx [-]")
+    h_factor: float = Field(1.3, gt=0.5, le=4.0, description="smoothing length h / dx [-]; the support "
+                            "radius support·h_factor·dx must exceed dx")
+
+    @field_validator("h_factor")
+    @classmethod
+    def _has_neighbours(cls, v: float) -> float:
+        # W vanishes at the edge of its support: a support radius of at most dx leaves every
+        # particle of the lattice without a neighbour (and sums of its own weight only)
+        if cls.support * v <= 1.0:
+            kind = getattr(cls.model_fields.get("kind"), "default", cls.__name__)
+            raise ValueError(
+                f"kernel {kind!r}: the support radius support × h_factor × dx = {cls.support:g} × {v:g} "
+                f"× dx = {cls.support * v:g} dx does not exceed dx: particles would have no neighbours; "
+                f"allowed: h_factor > {1.0 / cls.support:g} for this kernel")
+        return v
 
     def norm(self, dim: int) -> float:
         """σ_d, the normalisation of w(q) in ``dim`` dimensions [-]."""

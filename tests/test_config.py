@@ -134,6 +134,39 @@ def test_union_field_error_names_key_and_value(dam_break, override, key, value):
     assert f"{key}." not in msg
 
 
+@pytest.mark.parametrize("override,expect", [
+    ("integrator.t_end=.inf", "integrator.t_end = inf: inf and nan are not allowed: give a finite number"),
+    ("output.every=.nan", "output.every = nan: inf and nan are not allowed"),
+    ("case.column=[1.0, .inf]", "case.column[1] = inf: inf and nan"),
+    ("case.column=[5.0, 2.0]", "case.column = [5.0, 2.0]: column [5.0, 2.0] m does not fit in tank [4.0, 3.0] m "
+                               "(x: 5 > 4); allowed: column ≤ tank"),
+    ("case.dx=0.3", "case.dx = 0.3: dx = 0.3 m is too coarse for column [1.0, 2.0] m"),
+    ("kernel={kind: lucy, h_factor: 0.9}", "kernel.h_factor = 0.9: kernel 'lucy': the support radius"),
+    ("boundary={kind: repulsive, r0: 3.0}", "boundary.r0 = 3.0: the repulsive force's cut-off"),
+    ("eos.c0=5.0", "eos.c0 = 5.0: the sound speed does not exceed"),
+    ("run.until={fill_fraction: 0.9}", "run.until.fill_fraction = 0.9: the scene has no cavity body"),
+    ("integrator.kind=rk4", "integrator.kind = 'rk4': unknown kind; allowed kinds: 'predictor_corrector'"),
+    ("case={dx: 0.02}", "case.kind: required key is missing (it selects the component); allowed kinds: "
+                        "'dam_break_2d'"),
+])
+def test_errors_name_the_key_its_value_and_what_is_allowed(dam_break, override, expect):
+    lines = error_of(dam_break, [override]).splitlines()
+    assert len(lines) == 2 and lines[0] == "invalid configuration (1 error):", lines
+    assert lines[1].startswith(f"  {expect}"), lines
+
+
+def test_a_scene_lists_its_keys_as_written(dam_break):
+    """The scene's bodies are the field ``bodies_`` in Python and ``bodies`` in YAML."""
+    msg = error_of(dam_break, ["case={kind: scene, dx: 0.01, speed: 1, depth: 1, bodies: [], bodys: 1}"])
+    assert "case.bodys = 1: unknown key 'bodys'; allowed keys: bodies, depth" in msg and "bodies_" not in msg
+
+
+def test_output_every_longer_than_the_run_is_valid(dam_break):
+    """Frame 0 and the frame at t_end are written whatever ``output.every`` is."""
+    cfg = validate_config(apply_overrides(dam_break, ["output.every=100"]))
+    assert cfg.output.every > cfg.integrator.t_end
+
+
 # --------------------------------------------------------------------------------------------
 # files: bad YAML, missing file, extends
 

@@ -22,7 +22,9 @@ class RunOutput:
     Global attributes: the resolved config (YAML), each slot's kind and the scales.
     """
 
-    def __init__(self, sim):
+    def __init__(self, sim, overwrite: bool = False, append_at: int | None = None):
+        """``overwrite``: replace an existing file at ``sim.output_path`` (else refuse it);
+        ``append_at``: continue the existing file at this frame index (a resumed run)."""
         pa = sim.particles
         cfg = sim.config
         attrs = {
@@ -65,6 +67,8 @@ class RunOutput:
             # the engine's own integer variables; a term's field or diagnostic is stored with
             # the dtype of its array or of the value its function returns (int → int64)
             dtypes={"lost": np.int8, "state": np.int8, "n_lost": np.int64},
+            overwrite=overwrite,
+            append_at=append_at,
         )
 
     def write_frame(self, sim, st, dt: float) -> None:

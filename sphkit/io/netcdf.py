@@ -46,6 +46,7 @@ import os
 os.environ.setdefault("HDF5_USE_FILE_LOCKING", "FALSE")
 
 import datetime as _dt  # noqa: E402
+import errno  # noqa: E402
 import json  # noqa: E402
 from collections.abc import Mapping, Sequence  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -91,6 +92,9 @@ _COORDS = ("time", "particle", "spatial")
 # Attributes that CF requires to have the data type of their variable.
 _TYPED_ATTRS = frozenset({"flag_values", "flag_masks", "valid_min", "valid_max", "valid_range"})
 _TIME_CHUNK = 512
+#: netCDF's default fill of a double (9.969e36), which marks unwritten times in files whose
+#: time variable has no NaN fill
+_NETCDF_DEFAULT_FILL_F8 = 9.9e36
 
 
 def _attr_value(value: Any) -> Any:
@@ -112,7 +116,8 @@ class RunWriter:
     Parameters
     ----------
     path:
-        Output file; parent directories are created. An existing file is overwritten.
+        Output file; parent directories are created. An existing file is refused
+        (FileExistsError) unless ``overwrite`` is True or ``append_at`` is given.
     n_particles:
         Number of particles ``n`` (fixed for the run; ids are ``0..n-1``).
     dim:
@@ -159,6 +164,8 @@ class RunWriter:
         metadata: Mapping[str, tuple[str, str]] | None = None,
         static_attrs: Mapping[str, Mapping[str, Any]] | None = None,
         dtypes: Mapping[str, Any] | None = None,
+        overwrite: bool = False,
+        append_at: int | None = None,
     ) -> None:
         n_particles = int(n_particles)
         dim = int(dim)
@@ -176,6 +183,13 @@ class RunWriter:
         self._dtypes = _checked_declarations(self.fields, self.diagnostics, static, dtypes or {},
                                              static_attrs or {})
 
+        if append_at is not None:
+            self._ds = _open_for_append(self.path, n_particles, dim, int(append_at))
+            self._n_frames = int(append_at)
+            return
+        if self.path.exists() and not overwrite:
+            raise FileExistsError(f"{self.path} exists; refusing to overwrite it (pass overwrite=True, "
+                                  f"on the command line --overwrite, or choose another output path)")
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._ds = netCDF4.Dataset(self.path, mode="w", format="NETCDF4")
         try:
@@ -214,6 +228,7 @@ class RunWriter:
         scalars = {name: _diagnostic_array(ds, self._dtypes, name, diagnostics[name])
                    for name in self.diagnostics}
         i = self._n_frames
+        _reserve_space(self.path, sum(a.nbytes for a in arrays.values()) + 8 * (len(scalars) + 1))
         _append_frame(ds, self._metadata, i, time, arrays, scalars)
         self._n_frames = i + 1
         return i
@@ -238,6 +253,25 @@ class RunWriter:
 
 
 # -- definition of a run file (helpers of RunWriter) -------------------------------------------
+
+
+def _open_for_append(path: Path, n: int, dim: int, frame: int):
+    """``path`` opened for appending at frame index ``frame``; ValueError unless it is a run
+    file of ``n`` particles in ``dim`` dimensions with at least ``frame`` frames."""
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no run file to append to")
+    ds = netCDF4.Dataset(path, mode="a")
+    try:
+        sizes = {k: v.size for k, v in ds.dimensions.items()}
+        if sizes.get("particle") != n or sizes.get("spatial") != dim:
+            raise ValueError(f"{path}: {sizes.get('particle')} particles in {sizes.get('spatial')}-D, "
+                             f"expected {n} in {dim}-D")
+        if sizes.get("time", 0) < frame:
+            raise ValueError(f"{path}: {sizes.get('time', 0)} frames, cannot append at frame {frame}")
+    except BaseException:
+        ds.close()
+        raise
+    return ds
 
 
 def _checked_declarations(fields: tuple[str, ...], diagnostics: tuple[str, ...], static: Mapping,
@@ -290,7 +324,8 @@ def _define_coordinates(ds, n: int, dim: int) -> None:
     ds.createDimension("particle", n)
     ds.createDimension("spatial", dim)
 
-    time = ds.createVariable("time", "f8", ("time",), chunksizes=(_TIME_CHUNK,))
+    # NaN fill: a frame cut off before its time was written reads as NaN, and open_run drops it
+    time = ds.createVariable("time", "f8", ("time",), chunksizes=(_TIME_CHUNK,), fill_value=np.nan)
     time.units = "s"
     time.long_name = "simulation time"
     time.axis = "T"
@@ -428,6 +463,29 @@ def _append_frame(ds, metadata: Mapping[str, tuple[str, str]], i: int, time,
     ds.sync()
 
 
+#: room reserved for a frame beyond its raw bytes: HDF5's chunk index and metadata [bytes]
+_FRAME_RESERVE_MARGIN = 256 * 1024
+_FULL_ERRNOS = (errno.ENOSPC, errno.EFBIG, errno.EDQUOT)
+
+
+def _reserve_space(path: Path, nbytes: int) -> None:
+    """Allocate disk blocks for the next frame (``nbytes`` of data plus a margin) at the end
+    of ``path`` before HDF5 writes it, so that a full disk (or a file-size limit) is found
+    while the file is still consistent: OSError then, and nothing of the frame is written.
+    HDF5 writes the frame into the reserved blocks and trims the file to its own end at the
+    sync. Where the file system cannot reserve blocks, nothing is reserved."""
+    need = int(nbytes * 1.1) + _FRAME_RESERVE_MARGIN
+    fd = os.open(path, os.O_WRONLY)
+    try:
+        os.posix_fallocate(fd, os.fstat(fd).st_size, need)
+    except OSError as exc:
+        if exc.errno in _FULL_ERRNOS:
+            raise OSError(exc.errno, f"no room for the next frame ({need / 1e6:.2f} MB) in {path}: "
+                                     f"{os.strerror(exc.errno)}") from None
+    finally:
+        os.close(fd)
+
+
 def _label_spatial(ds: xr.Dataset) -> xr.Dataset:
     if "spatial" not in ds.coords:
         return ds
@@ -442,11 +500,23 @@ def open_run(path: str | os.PathLike) -> xr.Dataset:
 
     The ``spatial`` coordinate is labelled ``"x"``, ``"y"`` (, ``"z"``), so components are
     selected with ``ds.position.sel(spatial="x")``. Works on a file whose writer is still open
-    or was killed: the dataset holds every frame synced before the call. Close the dataset
-    (or use it as a context manager) when done.
+    or was killed: the dataset holds every frame synced before the call, and leaves out a
+    frame whose writing was cut off (its time, written last, is unset). Close the dataset (or
+    use it as a context manager) when done.
     """
-    ds = xr.open_dataset(path, engine="netcdf4", decode_timedelta=False)
-    return _label_spatial(ds)
+    raw = xr.open_dataset(path, engine="netcdf4", decode_timedelta=False)
+    ds = raw
+    if "time" in ds.sizes and ds.sizes["time"]:
+        t = ds["time"].values
+        complete = np.isfinite(t) & (np.abs(t) < _NETCDF_DEFAULT_FILL_F8)
+        if not complete.all():
+            ds = ds.isel(time=np.flatnonzero(complete))
+    ds = _label_spatial(ds)
+    # closing the derived dataset must close the file (else it stays open in this process and
+    # a writer cannot replace it)
+    if ds is not raw:
+        ds.set_close(raw.close)
+    return ds
 
 
 def open_runs(paths: Sequence[str | os.PathLike], variant_names: Sequence[str]) -> xr.Dataset:

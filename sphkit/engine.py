@@ -6,15 +6,23 @@ component, and checks the state against the run's guards after every step.
 
 from __future__ import annotations
 
+import json
 import math
+import signal
+import statistics
 import sys
+import threading
 import time as _time
+from collections import deque
 from dataclasses import dataclass
+from pathlib import Path
 
 import numba
 import numpy as np
 from numba import njit, prange
 
+from sphkit.io.checkpoint import (CheckpointError, checkpoint_path, config_differences, read_checkpoint,
+                                  write_checkpoint)
 from sphkit.io.frames import RunOutput
 from sphkit.neighbors import CellGrid, CellList
 from sphkit.particles import FLUID, LOST
@@ -35,9 +43,20 @@ NEIGHBOUR_SKIN = 0.02
 X_SLABS_3D = 4
 
 
+#: exit status of ``sphkit run`` after SIGINT / SIGTERM: 128 + the signal's number, as a shell
+#: reports a process ended by it (130, 143)
+INTERRUPT_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+#: steps before the step-time guard starts comparing with the median
+STEP_TIME_WARMUP = 20
+#: [s] a step shorter than this never trips the step-time guard: the operating system's
+#: scheduling on a busy machine makes single millisecond steps 100× slower now and then
+STEP_TIME_FLOOR = 1.0
+
+
 class RunAborted(RuntimeError):
-    """A guard stopped the run (NaN, density out of bounds, particles lost). Frames written
-    before the stop are kept; the final state is written as the last frame."""
+    """A guard stopped the run (NaN, density out of bounds, particles lost, Δt floor, a stalled
+    step, a failed write). Frames written before the stop are kept; the final state is written
+    as the last frame (unless writing failed), and the checkpoint keeps the last good frame."""
 
 
 @njit(parallel=True, cache=True, error_model="numpy")
@@ -95,10 +114,18 @@ class Stats:
 class Simulation:
     """One run of one config. ``run()`` steps to ``integrator.t_end`` writing frames."""
 
-    def __init__(self, config, output_path=None, plugin_manager=None):
+    def __init__(self, config, output_path=None, plugin_manager=None, overwrite: bool = False,
+                 resume: bool = False):
+        """``output_path``: the run file (default ``output.path``); ``overwrite``: replace an
+        existing run file (else :meth:`run` refuses it); ``resume``: continue the run file at
+        ``output_path`` from its checkpoint (:mod:`sphkit.io.checkpoint`), which must have been
+        written for this config (CheckpointError names what differs)."""
         from sphkit.plugins import default_plugin_manager
 
         self.config = config
+        self.overwrite = overwrite
+        self.output_path = output_path or config.output.path
+        self._resume_from = self._checked_checkpoint() if resume else None
         self.pm = plugin_manager or default_plugin_manager()
         #: third-party lifecycle hooks that raised and were unregistered (PluginProblem)
         self.plugin_problems = []
@@ -106,7 +133,6 @@ class Simulation:
             numba.set_num_threads(min(config.run.threads, numba.config.NUMBA_NUM_THREADS))
         self.plan = build_plan(config)
         self.scales = self.plan.scales
-        self.output_path = output_path or config.output.path
         t0 = _time.perf_counter()
         self.passes = self.plan.compile()
         self.particles = initial_particles(self.plan)
@@ -151,6 +177,9 @@ class Simulation:
         self.evaluate()
         self.evaluations = 0
         self._warm_updates()
+        self._warm_periodic()
+        if self._resume_from is not None:
+            self._restore(*self._resume_from)
         self.startup_seconds = _time.perf_counter() - t0
 
     # ----------------------------------------------------------------- physics calls
@@ -185,6 +214,22 @@ class Simulation:
                 else:
                     args.append(getattr(self, name))
             getattr(self.passes, spec.func)(*args)
+
+    def _warm_periodic(self) -> None:
+        """Load (or compile) the periodic passes now, not at their first due step: run them once
+        on the initial state, then put every array and counter back as it was."""
+        if not self._periodic:
+            return
+        pa = self.particles
+        saved = {k: v.copy() for k, v in pa._fields.items()}
+        counters = (self.neighbour_builds, self.lost_total)
+        self.neighbours()
+        self.update_pressure()
+        for func, names, _ in self._periodic:
+            self._call(func, names)
+        pa._fields.update(saved)
+        self.neighbour_builds, self.lost_total = counters
+        self._moved_since_build = math.inf
 
     def _call(self, func, names) -> None:
         pa, params = self.particles, self.params
@@ -271,46 +316,226 @@ class Simulation:
             return ", ".join(f"{name} = {values[name]:.4g} ≥ {target:g}" for name, target in self._until)
         return None
 
+    # ----------------------------------------------------------------- checkpoints
+    def _checked_checkpoint(self):
+        """(arrays, header) of the checkpoint of ``output_path``, refused unless it was written
+        for this config (the keys of :data:`~sphkit.io.checkpoint.RESUME_MAY_DIFFER` aside)."""
+        run_file = Path(self.output_path)
+        if not run_file.exists():
+            raise CheckpointError(f"--resume {run_file}: no such run file")
+        arrays, header = read_checkpoint(checkpoint_path(run_file))
+        diff = config_differences(header["config"], self.config.model_dump(mode="json"))
+        if diff:
+            raise CheckpointError(f"the checkpoint of {run_file} was written for another config; it differs in "
+                                  f"{len(diff)} key(s):\n  " + "\n  ".join(diff))
+        if self.config.integrator.t_end < header["t"]:
+            raise CheckpointError(f"integrator.t_end = {self.config.integrator.t_end:g} s is before the checkpoint's "
+                                  f"time {header['t']:.6g} s: a resumed run can only go on")
+        return arrays, header
+
+    def _runtime_objects(self):
+        return [("source", k, v) for k, v in self.sources.items()] + [("monitor", k, v) for k, v in self.monitors.items()]
+
+    def checkpoint_state(self, n_frames: int, next_out: float, dt: float) -> tuple[dict, dict]:
+        """(arrays, header) of the full state: every particle array in its current order, the
+        counters, and the numeric attributes of the scene's sources and monitors (inlet
+        counters, thin-wall crossings)."""
+        arrays = {f"particles:{k}": v for k, v in self.particles._fields.items()}
+        objects = {}
+        for role, name, obj in self._runtime_objects():
+            scalars = {}
+            for attr, value in vars(obj).items():
+                if isinstance(value, (bool, int, float)):
+                    scalars[attr] = value
+                elif isinstance(value, np.ndarray) and value.dtype.kind in "biuf":
+                    arrays[f"{role}:{name}:{attr}"] = value
+            objects[f"{role}:{name}"] = scalars
+        header = {"config": self.config.model_dump(mode="json"), "t": self.t, "step": self.step_count,
+                  "evaluations": self.evaluations, "lost_total": self.lost_total,
+                  "neighbour_builds": self.neighbour_builds, "frames": n_frames, "next_out": next_out, "dt": dt,
+                  "objects": objects, "threads": numba.get_num_threads(), "n_particles": self.n_total}
+        return arrays, header
+
+    def _restore(self, arrays: dict, header: dict) -> None:
+        """Load a checkpoint's state into this (freshly built) simulation."""
+        pa = self.particles
+        mine = {f"particles:{k}" for k in pa._fields}
+        theirs = {k for k in arrays if k.startswith("particles:")}
+        if mine != theirs or header["n_particles"] != self.n_total:
+            raise CheckpointError(f"checkpoint of {self.output_path}: particle arrays {sorted(theirs ^ mine)} "
+                                  f"and {header['n_particles']} particles do not match this scene "
+                                  f"({self.n_total} particles)")
+        for key in theirs:
+            name = key[len("particles:"):]
+            old = pa._fields[name]
+            if arrays[key].shape != old.shape or arrays[key].dtype != old.dtype:
+                raise CheckpointError(f"checkpoint of {self.output_path}: array {name!r} is {arrays[key].dtype}"
+                                      f"{arrays[key].shape}, this scene's {old.dtype}{old.shape}")
+            pa._fields[name] = np.ascontiguousarray(arrays[key]).copy()
+        for role, name, obj in self._runtime_objects():
+            for attr, value in header["objects"].get(f"{role}:{name}", {}).items():
+                setattr(obj, attr, value)
+            prefix = f"{role}:{name}:"
+            for key in arrays:
+                if key.startswith(prefix):
+                    setattr(obj, key[len(prefix):], arrays[key].copy())
+        self.t = float(header["t"])
+        self.step_count = int(header["step"])
+        self.evaluations = int(header["evaluations"])
+        self.lost_total = int(header["lost_total"])
+        self.neighbour_builds = int(header["neighbour_builds"])
+        self._moved_since_build = math.inf
+
+    def write_checkpoint(self, n_frames: int, next_out: float, dt: float) -> Path:
+        """Write the checkpoint of the run file (atomically; :mod:`sphkit.io.checkpoint`)."""
+        return write_checkpoint(checkpoint_path(self.output_path), *self.checkpoint_state(n_frames, next_out, dt))
+
     # ----------------------------------------------------------------- guards
+    def _describe_particles(self, mask: np.ndarray, limit: int = 5, order: np.ndarray | None = None) -> str:
+        """'ids [a, b, ...] at (x, y), ...' of the first ``limit`` particles of ``mask`` (in the
+        current order), or of the indices ``order`` if given; ids are the permanent ids of the
+        run file's ``particle`` coordinate."""
+        pa = self.particles
+        idx = np.flatnonzero(mask) if order is None else np.asarray(order)
+        shown = idx[:limit]
+        where = ", ".join(f"id {int(pa.pid[i])} at ({', '.join(f'{x:.4g}' for x in pa.pos[:, i])}) m" for i in shown)
+        more = f" and {idx.size - shown.size} more" if idx.size > shown.size else ""
+        return where + more
+
     def check(self, st: Stats) -> str | None:
-        """The reason to stop, or None."""
+        """The reason to stop after a step, naming the quantity and the particles, or None."""
         g = self.config.run.guard
         rho0 = self.scales.rho0
+        pa = self.particles
+        fluid = pa.tag == FLUID
+        if st.n_lost > self._lost_checked:
+            # a particle whose position went non-finite leaves every cell: the neighbour build
+            # marks it lost, but it is a blow-up, not fluid that left the domain
+            lost = np.flatnonzero(pa.tag == LOST)
+            broken = lost[~np.isfinite(pa.pos[:, lost]).all(axis=0) | ~np.isfinite(pa.vel[:, lost]).all(axis=0)]
+            if broken.size:
+                return (f"{broken.size} fluid particle(s) have non-finite position or velocity: "
+                        + self._describe_particles(None, order=broken))
+            self._lost_checked = st.n_lost
         if st.n_bad:
-            return f"{st.n_bad} fluid particle(s) have non-finite velocity, acceleration or density"
-        if st.rho_min < (1 - g.density_tolerance) * rho0 or st.rho_max > (1 + g.density_tolerance) * rho0:
-            return (f"fluid density left [{(1 - g.density_tolerance) * rho0:g}, {(1 + g.density_tolerance) * rho0:g}] "
-                    f"kg/m3 (run.guard.density_tolerance = {g.density_tolerance}): min {st.rho_min:.6g}, max {st.rho_max:.6g}")
+            finite = np.isfinite(pa.rho) & np.isfinite(pa.vel).all(axis=0) & np.isfinite(pa.acc).all(axis=0)
+            return (f"{st.n_bad} fluid particle(s) have non-finite velocity, acceleration or density: "
+                    + self._describe_particles(fluid & ~finite))
+        lo, hi = (1 - g.density_tolerance) * rho0, (1 + g.density_tolerance) * rho0
+        if st.rho_min < lo or st.rho_max > hi:
+            out = fluid & ((pa.rho < lo) | (pa.rho > hi))
+            worst = np.flatnonzero(out)[np.argsort(-np.abs(pa.rho[out] - rho0))]
+            return (f"fluid density left [{lo:g}, {hi:g}] kg/m3 (run.guard.density_tolerance = {g.density_tolerance}): "
+                    f"min {st.rho_min:.6g}, max {st.rho_max:.6g}; {out.sum()} particle(s), worst first: "
+                    + self._describe_particles(out, order=worst))
         n_fluid = st.n_fluid + st.n_lost  # fluid now, including particles that left the domain
         if st.n_lost > g.max_lost_fraction * n_fluid:
+            lost = pa.tag == LOST
             return (f"{st.n_lost} of {n_fluid} fluid particles left the domain "
-                    f"(run.guard.max_lost_fraction = {g.max_lost_fraction})")
+                    f"(run.guard.max_lost_fraction = {g.max_lost_fraction}), last seen: " + self._describe_particles(lost))
+        return None
+
+    def check_time_step(self, dt: float) -> str | None:
+        """The reason to stop if Δt [s] fell below ``run.guard.min_dt_fraction`` × Δt0 (the step
+        of the fluid at rest), naming the particle that sets it, or None."""
+        g = self.config.run.guard
+        floor = g.min_dt_fraction * self.scales.dt0
+        if not dt >= floor:
+            pa = self.particles
+            fluid = np.flatnonzero(pa.tag == FLUID)
+            a = np.sqrt((pa.acc[:, fluid] ** 2).sum(axis=0))
+            v = np.sqrt((pa.vel[:, fluid] ** 2).sum(axis=0))
+            ia, iv = fluid[np.argmax(a)], fluid[np.argmax(v)]
+            return (f"time step {dt:.3g} s fell below run.guard.min_dt_fraction × Δt0 = {g.min_dt_fraction:g} × "
+                    f"{self.scales.dt0:.3g} s; largest acceleration {a.max():.4g} m/s2 at "
+                    f"{self._describe_particles(None, order=[ia])}, largest speed {v.max():.4g} m/s at "
+                    f"{self._describe_particles(None, order=[iv])}")
         return None
 
     # ----------------------------------------------------------------- main loop
+    def _install_signal_handlers(self):
+        """SIGINT and SIGTERM set ``self.interrupted`` (the loop then ends after the step in
+        hand); a second one acts as it would without sphkit. Only in the main thread (a
+        worker thread cannot take signals). Returns the previous handlers."""
+        self.interrupted = None
+        if threading.current_thread() is not threading.main_thread():
+            return {}
+        previous = {}
+
+        def handler(signum, frame):
+            self.interrupted = signal.Signals(signum).name
+            for sig, old in previous.items():
+                signal.signal(sig, old)
+
+        for sig in INTERRUPT_SIGNALS:
+            previous[sig] = signal.signal(sig, handler)
+        return previous
+
+    def _write(self, what: str, func, *args):
+        """Call a writer; an OSError or a netCDF/HDF5 error (a full disk) becomes the reason to stop."""
+        try:
+            func(*args)
+        except (OSError, RuntimeError) as exc:
+            import shutil
+
+            try:
+                free = f"{shutil.disk_usage(Path(self.output_path).resolve().parent).free / 1e6:.1f} MB free"
+            except OSError:
+                free = "free space unknown"
+            self._write_failed = True
+            return (f"writing {what} to {self.output_path} failed ({type(exc).__name__}: {exc}; {free} on its disk); "
+                    f"the frames before it are kept")
+        return None
+
     def run(self, progress: bool | None = None, log=None) -> dict:
-        """Step to ``t_end``; returns a summary dict. Raises :class:`RunAborted` on a guard."""
+        """Step to ``t_end`` (from the checkpoint if resuming); returns a summary dict. Raises
+        :class:`RunAborted` on a guard, FileExistsError before any step if the run file exists
+        and neither ``overwrite`` nor ``resume`` was given. After SIGINT/SIGTERM the step in
+        hand and any frame due are finished, a checkpoint is written, and the summary (with
+        ``interrupted`` = the signal's name) is returned."""
         integ = self.integrator
         t_end = integ.t_end
-        every = self.config.output.every
+        cfg = self.config
+        every = cfg.output.every
+        ckpt_every = cfg.output.checkpoint_every
+        g = cfg.run.guard
         log = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
         s = self.scales
-        self.output = RunOutput(self)
+        resumed = self._resume_from is not None
+        header = self._resume_from[1] if resumed else None
+        self._resume_from = None  # the arrays are loaded; a second run() starts where this one ends
+        self.output = RunOutput(self, overwrite=self.overwrite, append_at=header["frames"] if resumed else None)
+        if not resumed:
+            checkpoint_path(self.output_path).unlink(missing_ok=True)  # of the run file just replaced
+        self._write_failed = False
+        self._lost_checked = 0  # lost particles already checked for non-finite positions
+        previous_handlers = self._install_signal_handlers()
         call_hook(self.pm, "sphkit_run_start", self.plugin_problems, run=self)
-        self.write_frame(0.0)
-        next_out = every
         reason = None
+        if resumed:
+            next_out, dt = float(header["next_out"]), float(header["dt"])
+        else:
+            next_out, dt = every, s.dt0
+            reason = self._write("frame 0", self.write_frame, 0.0)
+            if reason is None and ckpt_every:
+                reason = self._write("the checkpoint", self.write_checkpoint, 1, next_out, dt)
         wall0 = _time.perf_counter()
+        evaluations0 = self.evaluations
         st = self.stats()
-        dt = s.dt0
-        show_bar = progress if progress is not None else (self.config.run.progress and sys.stderr.isatty())
+        step_times = deque(maxlen=1000)
+        median_step = math.inf
+        show_bar = progress if progress is not None else (cfg.run.progress and sys.stderr.isatty())
         bar = Progress(t_end, show_bar, log)
         try:
             with bar:
-                while self.t < t_end * (1 - 1e-12):
-                    dt = integ.time_step(s.h, s.c0, st.vmax, st.amax, s.nu)
+                while reason is None and self.interrupted is None and self.t < t_end * (1 - 1e-12):
+                    step_start = _time.perf_counter()
+                    dt_free = integ.time_step(s.h, s.c0, st.vmax, st.amax, s.nu)
+                    reason = self.check_time_step(dt_free)
+                    if reason:
+                        break
                     # land exactly on output times (and on t_end)
-                    dt = min(dt, next_out - self.t, t_end - self.t)
+                    dt = min(dt_free, next_out - self.t, t_end - self.t)
                     integ.step(self, dt)
                     self.t += dt
                     self.step_count += 1
@@ -325,23 +550,47 @@ class Simulation:
                     st = self.stats()
                     reason = reason or self.check(st)
                     call_hook(self.pm, "sphkit_step_done", self.plugin_problems, run=self, step=self.step_count, time=self.t, dt=dt)
+                    elapsed = _time.perf_counter() - step_start
+                    if (reason is None and g.max_step_time_ratio and elapsed > STEP_TIME_FLOOR
+                            and elapsed > g.max_step_time_ratio * median_step):
+                        reason = (f"step {self.step_count} took {elapsed:.3g} s, {elapsed / median_step:.0f}× the median "
+                                  f"step time {median_step:.3g} s (run.guard.max_step_time_ratio = "
+                                  f"{g.max_step_time_ratio:g}): the machine may be swapping or oversubscribed")
+                    step_times.append(elapsed)
+                    if len(step_times) >= STEP_TIME_WARMUP and self.step_count % STEP_TIME_WARMUP == 0:
+                        median_step = statistics.median(step_times)
                     if reason:
                         break
-                    if self._until and self.step_count % self.config.run.until_every == 0:
+                    if self._until and self.step_count % cfg.run.until_every == 0:
                         self.stopped_by = self._until_reached()
                         if self.stopped_by:
-                            self.write_frame(dt)
+                            reason = self._write(f"frame {self.output.writer.n_frames}", self.write_frame, dt)
+                            if reason is None and ckpt_every:
+                                reason = self._write("the checkpoint", self.write_checkpoint,
+                                                     self.output.writer.n_frames, next_out, dt)
                             break
                     if self.t >= next_out * (1 - 1e-9) or self.t >= t_end * (1 - 1e-12):
-                        self.write_frame(dt)
+                        reason = self._write(f"frame {self.output.writer.n_frames}", self.write_frame, dt)
                         next_out = (round(self.t / every) + 1) * every
+                        n = self.output.writer.n_frames
+                        if reason is None and ckpt_every and (n % ckpt_every == 0 or self.t >= t_end * (1 - 1e-12)):
+                            reason = self._write("the checkpoint", self.write_checkpoint, n, next_out, dt)
                     bar.update(self.t, self.step_count, st)
-            if reason:
-                self.write_frame(dt)
+            if reason and not self._write_failed:
+                # the state at the stop, for diagnosis; the checkpoint keeps the last good frame
+                self._write("the final frame", self.write_frame, dt)
+            elif self.interrupted and not reason:
+                reason = self._write("the checkpoint", self.write_checkpoint, self.output.writer.n_frames, next_out, dt)
         finally:
+            for sig, old in previous_handlers.items():
+                if signal.getsignal(sig) is not old:
+                    signal.signal(sig, old)
             wall = _time.perf_counter() - wall0
             n_frames = self.output.writer.n_frames
-            self.output.close()
+            try:
+                self.output.close()
+            except (OSError, RuntimeError) as exc:
+                reason = reason or f"closing {self.output_path} failed: {exc}"
         summary = {
             "steps": self.step_count,
             "t_end": self.t,
@@ -350,16 +599,21 @@ class Simulation:
             "rate_evaluations": self.evaluations,
             "particles": self.n_total,
             "fluid_particles": st.n_fluid,
-            "force_evaluations_per_second": self.n_total * self.evaluations / wall if wall > 0 else float("nan"),
+            "force_evaluations_per_second": (self.n_total * (self.evaluations - evaluations0) / wall if wall > 0
+                                             else float("nan")),
             "frames": n_frames,
             "n_lost": st.n_lost,
             "output": str(self.output_path),
+            "checkpoint": str(checkpoint_path(self.output_path)) if checkpoint_path(self.output_path).exists() else None,
             "stopped": reason,
             "until": self.stopped_by,
+            "interrupted": self.interrupted,
+            "resumed_from": {"t": header["t"], "step": header["step"]} if resumed else None,
             "plugin_errors": [p.describe() for p in self.plugin_problems],
         }
         call_hook(self.pm, "sphkit_run_end", self.plugin_problems, run=self, summary=summary)
         if reason:
+            kept = "the last is the state at the stop" if not self._write_failed else "the write that failed is not among them"
             raise RunAborted(f"run stopped at t = {self.t:.6g} s, step {self.step_count}: {reason}. "
-                             f"{n_frames} frames kept in {self.output_path} (the last is the state at the stop).")
+                             f"{n_frames} frames kept in {self.output_path} ({kept}).")
         return summary

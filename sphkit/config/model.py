@@ -32,6 +32,9 @@ class Output(Section):
 
     every: float = Field(gt=0, description="simulated time between frames [s]")
     path: str = Field("out/run.nc", description="netCDF4 output file (relative to the working directory)")
+    checkpoint_every: int = Field(
+        1, ge=0, description="frames between checkpoints (the full state beside the run file, PATH.checkpoint.npz, "
+        "for --resume); the last frame and an interrupted run always write one; 0 = only then [-]")
 
 
 class Guard(Section):
@@ -41,6 +44,12 @@ class Guard(Section):
         0.5, gt=0, description="stop when any fluid density leaves [1 − tol, 1 + tol]·ρ0 [-]")
     max_lost_fraction: float = Field(
         0.01, ge=0, le=1, description="stop when more than this fraction of fluid particles has left the domain [-]")
+    min_dt_fraction: float = Field(
+        1e-3, ge=0, lt=1, description="stop when the time step falls below this fraction of Δt0, the step of the "
+        "fluid at rest (0 = never) [-]")
+    max_step_time_ratio: float | None = Field(
+        100.0, gt=1, description="stop when one step takes this many times the median wall time of the steps "
+        "so far and at least 1 s (a swapping or stalled machine); null = never [-]")
 
 
 class RunSettings(Section):

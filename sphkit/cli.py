@@ -21,12 +21,32 @@ def _add_config_args(p):
 
 
 def cmd_run(args) -> int:
+    from pathlib import Path
+
     from sphkit.engine import RunAborted, Simulation
+    from sphkit.io.checkpoint import CheckpointError
 
     cfg = _load(args)
-    sim = Simulation(cfg, output_path=args.output)
+    if args.resume:
+        if args.output and Path(args.output).resolve() != Path(args.resume).resolve():
+            print(f"sphkit run: --resume {args.resume} appends to that file; --output {args.output} names another",
+                  file=sys.stderr)
+            return 2
+        out = args.resume
+    else:
+        out = args.output or cfg.output.path
+        if Path(out).exists() and not args.overwrite:
+            print(f"sphkit run: {out} exists: pass --overwrite to replace it, --resume {out} to continue it from "
+                  f"its checkpoint, or choose another output.path / --output", file=sys.stderr)
+            return 2
+    try:
+        sim = Simulation(cfg, output_path=out, overwrite=args.overwrite, resume=bool(args.resume))
+    except CheckpointError as exc:
+        print(f"sphkit run: cannot resume: {exc}", file=sys.stderr)
+        return 2
     print(f"sphkit run: {cfg.name or args.config}: {sim.n_fluid} fluid + {sim.n_total - sim.n_fluid} "
-          f"wall particles, t_end = {cfg.integrator.t_end:g} s, start-up {sim.startup_seconds:.2f} s",
+          f"wall particles, t_end = {cfg.integrator.t_end:g} s, start-up {sim.startup_seconds:.2f} s"
+          + (f"; resuming at t = {sim.t:.6g} s, step {sim.step_count}" if args.resume else ""),
           file=sys.stderr)
     try:
         summary = sim.run(progress=False if args.no_progress else None)
@@ -34,7 +54,8 @@ def cmd_run(args) -> int:
         print(f"sphkit run: STOPPED: {exc}", file=sys.stderr)
         return 3
     print(
-        f"done: {summary['steps']} steps to t = {summary['t_end']:.6g} s in {summary['wall_seconds']:.2f} s; "
+        f"{'interrupted by ' + summary['interrupted'] if summary['interrupted'] else 'done'}: "
+        f"{summary['steps']} steps to t = {summary['t_end']:.6g} s in {summary['wall_seconds']:.2f} s; "
         f"{summary['force_evaluations_per_second'] / 1e6:.2f} M particle force-evaluations/s; "
         f"{summary['frames']} frames, {summary['n_lost']} lost; output {summary['output']}"
         + (f"; ended by run.until: {summary['until']}" if summary.get("until") else ""),
@@ -42,6 +63,12 @@ def cmd_run(args) -> int:
     )
     if args.json:
         print(json.dumps(summary))
+    if summary["interrupted"]:
+        import signal
+
+        print(f"sphkit run: checkpoint {summary['checkpoint']}; continue with: sphkit run {args.config} "
+              + "".join(f"--set {s} " for s in (args.set or [])) + f"--resume {out}", file=sys.stderr)
+        return 128 + int(getattr(signal, summary["interrupted"]))
     return 0
 
 
@@ -231,11 +258,21 @@ def build_parser() -> argparse.ArgumentParser:
                         "built-in module); repeatable; also SPHKIT_BLOCK_PLUGINS=NAME,NAME. "
                         "SPHKIT_DISABLE_PLUGIN_AUTOLOAD=1 loads no entry-point plugin")
     sub = parser.add_subparsers(dest="command", required=True)
-    p = sub.add_parser("run", help="run a config, writing a netCDF4 file")
+    p = sub.add_parser(
+        "run", help="run a config, writing a netCDF4 file",
+        description="Run a config, writing frames to a netCDF4 file and a checkpoint beside it. Exit status: "
+        "0 done; 2 bad input (config, existing output, checkpoint of another config, resources); 3 stopped by a "
+        "guard (every frame so far kept); 130 / 143 interrupted by SIGINT / SIGTERM (checkpoint written: "
+        "continue with --resume).")
     _add_config_args(p)
     p.add_argument("--output", "-o", help="output path (overrides output.path)")
     p.add_argument("--no-progress", action="store_true", help="log lines instead of a progress bar")
     p.add_argument("--json", action="store_true", help="print the run summary as JSON on stdout")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing output file (and its checkpoint)")
+    p.add_argument("--resume", metavar="RUN.nc",
+                   help="continue RUN.nc from its checkpoint (RUN.nc.checkpoint.npz) and append to it; the config "
+                   "must be the one it was written with (name, output.path, run.threads, run.progress may differ; "
+                   "integrator.t_end may grow)")
     p.set_defaults(func=cmd_run)
     p = sub.add_parser(
         "ablate", help="run every variant of a study (a config with a variants: block)",

@@ -1,0 +1,301 @@
+"""Run files, checkpoints, restart, signals, guards and determinism, through real runs.
+
+The subprocess tests run ``sphkit run`` as a user would and kill or signal it; every comparison
+between two runs is bit for bit (same thread count: one thread everywhere here).
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numba
+import numpy as np
+import pytest
+
+from sphkit.config import load_config
+from sphkit.engine import RunAborted, Simulation
+from sphkit.io.checkpoint import checkpoint_path, read_checkpoint
+from sphkit.io.netcdf import open_run
+from sphkit.plugins import hookimpl, make_plugin_manager
+
+ROOT = Path(__file__).resolve().parents[1]
+DAM = str(ROOT / "configs" / "dam_break.yaml")
+PAPER = str(ROOT / "configs" / "dam_break_paper_method.yaml")
+#: a small dam break (1 418 particles): a second of stepping to t = 0.3 s
+SMALL = ["case.dx=0.05", "integrator.t_end=0.3", "output.every=0.02", "run.threads=1", "run.progress=false"]
+PER_FRAME = ("position", "velocity", "density", "pressure", "state", "time", "dt", "kinetic_energy", "n_lost")
+
+
+def _env():
+    return {**os.environ, "NUMBA_NUM_THREADS": "1", "PYTHONUNBUFFERED": "1"}
+
+
+def _cli(*args, **kw) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "sphkit.cli", *args], capture_output=True, text=True,
+                          env=_env(), timeout=300, **kw)
+
+
+def _sets(sets) -> list[str]:
+    return [a for s in sets for a in ("--set", s)]
+
+
+def _frames(path) -> dict[str, np.ndarray]:
+    with open_run(path) as ds:
+        return {v: ds[v].values.copy() for v in PER_FRAME}
+
+
+def _assert_identical(a: dict, b: dict) -> None:
+    assert a["time"].shape == b["time"].shape, (a["time"], b["time"])
+    for name in PER_FRAME:
+        assert np.array_equal(a[name], b[name], equal_nan=True), f"{name} differs"
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """The small dam break run without interruption (in this process, one thread)."""
+    path = tmp_path_factory.mktemp("ref") / "ref.nc"
+    Simulation(load_config(DAM, SMALL), str(path)).run(progress=False)
+    return _frames(path)
+
+
+# ------------------------------------------------------------------ output files
+def test_existing_output_is_refused_then_replaced_with_overwrite(tmp_path):
+    out = tmp_path / "run.nc"
+    out.write_bytes(b"not a run")
+    r = _cli("run", DAM, *_sets(SMALL), "-o", str(out))
+    assert r.returncode == 2, r.stderr
+    assert "--overwrite" in r.stderr and str(out) in r.stderr
+    assert out.read_bytes() == b"not a run"  # untouched
+    # the Python API refuses it too, before any step
+    sim = Simulation(load_config(DAM, SMALL), str(out))
+    with pytest.raises(FileExistsError, match="overwrite"):
+        sim.run(progress=False)
+    assert out.read_bytes() == b"not a run"
+    r = _cli("run", DAM, *_sets(SMALL), "-o", str(out), "--overwrite")
+    assert r.returncode == 0, r.stderr
+    with open_run(out) as ds:
+        assert ds.sizes["time"] == 16
+
+
+def test_sigkill_at_random_moments_leaves_readable_files_and_resume_is_bit_identical(tmp_path, reference):
+    """Kill ``sphkit run`` with SIGKILL at several moments (frames are written every step, so
+    most kills land in or near a frame write); each time the file opens with complete frames.
+    Resuming the last killed run gives the uninterrupted run's frames bit for bit."""
+    out = tmp_path / "run.nc"
+    rng = random.Random(12)
+    # the file of a run whose frames are written every step (1.3 MB each) is mostly written
+    big = ["case.dx=0.01", "integrator.t_end=0.2", "output.every=1e-5", "run.threads=1", "run.progress=false"]
+    seen = []
+    for k in range(6):
+        proc = subprocess.Popen([sys.executable, "-m", "sphkit.cli", "run", DAM, *_sets(big), "-o", str(out),
+                                 "--overwrite", "--no-progress"], env=_env(),
+                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        try:
+            for line in proc.stderr:  # the start-up line: stepping begins
+                if "start-up" in line:
+                    break
+            time.sleep(rng.uniform(0.05, 1.5))
+        finally:
+            proc.kill()
+            proc.wait()
+        with open_run(out) as ds:
+            n = ds.sizes["time"]
+            t = ds["time"].values
+            assert np.all(np.isfinite(t)) and np.all(np.diff(t) > 0)  # no frame yet if killed before frame 0
+            pos = ds["position"].values
+            assert np.isfinite(pos).all() and np.isfinite(ds["density"].values).all()
+        seen.append(n)
+    assert max(seen) > 1, seen  # the kills were not all before the first step
+    # SIGKILL the small run part-way (after a few frames), then resume it
+    small = tmp_path / "small.nc"
+    proc = subprocess.Popen([sys.executable, "-m", "sphkit.cli", "run", DAM, *_sets(SMALL), "-o", str(small)],
+                            env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.time() + 120
+        while time.time() < deadline:
+            time.sleep(0.05)
+            if checkpoint_path(small).exists() and read_checkpoint(checkpoint_path(small))[1]["frames"] >= 4:
+                break
+    finally:
+        proc.kill()
+        proc.wait()
+    frames_at_kill = read_checkpoint(checkpoint_path(small))[1]["frames"]
+    assert 4 <= frames_at_kill < 16, "the kill came too late to test a restart"
+    r = _cli("run", DAM, *_sets(SMALL), "--resume", str(small))
+    assert r.returncode == 0, r.stderr
+    assert "resuming at t" in r.stderr
+    _assert_identical(_frames(small), reference)
+
+
+@pytest.mark.parametrize("sig, code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
+def test_sigterm_and_sigint_end_cleanly_with_a_checkpoint(tmp_path, reference, sig, code):
+    out = tmp_path / "run.nc"
+    proc = subprocess.Popen([sys.executable, "-m", "sphkit.cli", "run", DAM, *_sets(SMALL), "-o", str(out)],
+                            env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and proc.poll() is None:
+        time.sleep(0.02)
+        if checkpoint_path(out).exists():
+            break
+    proc.send_signal(sig)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == code, stderr
+    name = signal.Signals(sig).name
+    assert f"interrupted by {name}" in stderr and "--resume" in stderr
+    _, header = read_checkpoint(checkpoint_path(out))
+    with open_run(out) as ds:
+        n = ds.sizes["time"]
+        assert n == header["frames"] and ds["time"].values[-1] <= header["t"]
+    assert header["t"] < 0.3
+    if sig == signal.SIGTERM:
+        r = _cli("run", DAM, *_sets(SMALL), "--resume", str(out))
+        assert r.returncode == 0, r.stderr
+        _assert_identical(_frames(out), reference)
+
+
+def test_resume_refuses_a_checkpoint_of_another_config(tmp_path):
+    out = tmp_path / "run.nc"
+    Simulation(load_config(DAM, SMALL), str(out)).run(progress=False)
+    r = _cli("run", DAM, *_sets(SMALL), "--set", "viscosity.alpha=0.2", "--set", "integrator.t_end=0.5",
+             "--resume", str(out))
+    assert r.returncode == 2
+    assert "viscosity.alpha: checkpoint 0.1, this config 0.2" in r.stderr
+    # a later t_end is allowed and continues the run
+    cfg = load_config(DAM, [*SMALL, "integrator.t_end=0.4"])
+    summary = Simulation(cfg, str(out), resume=True).run(progress=False)
+    assert summary["resumed_from"]["t"] == pytest.approx(0.3)
+    with open_run(out) as ds:
+        assert ds.sizes["time"] == 21 and ds["time"].values[-1] == pytest.approx(0.4)
+
+
+def test_resume_restores_filter_counter_and_paper_method_state(tmp_path):
+    """The paper's method (KGC, Shepard filter every 30 steps, coupled dynamic walls): stop at
+    a frame that is not a multiple of the filter period, resume, and compare with a straight run."""
+    sets = ["case.dx=0.04", "output.every=0.01", "run.threads=1", "run.progress=false"]
+    straight = tmp_path / "straight.nc"
+    Simulation(load_config(PAPER, [*sets, "integrator.t_end=0.12"]), str(straight)).run(progress=False)
+    part = tmp_path / "part.nc"
+    first = Simulation(load_config(PAPER, [*sets, "integrator.t_end=0.05"]), str(part)).run(progress=False)
+    assert first["steps"] % 30 != 0  # the filter's counter is mid-period at the checkpoint
+    Simulation(load_config(PAPER, [*sets, "integrator.t_end=0.12"]), str(part), resume=True).run(progress=False)
+    _assert_identical(_frames(part), _frames(straight))
+
+
+# ------------------------------------------------------------------ guards
+def test_density_guard_names_the_particles_out_of_band(tmp_path):
+    out = tmp_path / "run.nc"
+    cfg = load_config(DAM, [*SMALL, "run.guard.density_tolerance=0.002"])
+    with pytest.raises(RunAborted) as info:
+        Simulation(cfg, str(out)).run(progress=False)
+    msg = str(info.value)
+    assert "run.guard.density_tolerance = 0.002" in msg and "step" in msg
+    ids = [int(x) for x in re.findall(r"\bid (\d+) at", msg.split("worst first: ")[1])]
+    with open_run(out) as ds:
+        last = ds.isel(time=-1)  # the state at the stop
+        rho = last["density"].values
+        fluid = last["state"].values == 0
+    out_of_band = np.flatnonzero(fluid & (np.abs(rho / 1000.0 - 1) > 0.002))
+    assert ids and set(ids) <= set(out_of_band.tolist())
+    # the worst particle is named first
+    assert abs(rho[ids[0]] - 1000.0) == np.abs(rho[out_of_band] - 1000.0).max()
+
+
+class _Poison:
+    """A plugin that sets one fluid particle's velocity to NaN after step 5."""
+
+    @hookimpl
+    def sphkit_step_done(self, run, step, time, dt):
+        if step == 5:
+            run.particles.vel[0, np.flatnonzero(run.particles.tag == 0)[0]] = np.nan
+
+
+class _Stall:
+    """A plugin that stalls step 60 for 1.2 s (a machine that swaps)."""
+
+    @hookimpl
+    def sphkit_step_done(self, run, step, time, dt):
+        if step == 60:
+            time_mod.sleep(1.2)
+
+
+time_mod = time
+
+
+def test_non_finite_guard_names_step_time_and_particles(tmp_path):
+    out = tmp_path / "run.nc"
+    pm = make_plugin_manager(extra_plugins=[_Poison()])
+    with pytest.raises(RunAborted) as info:
+        Simulation(load_config(DAM, SMALL), str(out), plugin_manager=pm).run(progress=False)
+    msg = str(info.value)
+    assert "step 6" in msg and "non-finite" in msg  # the step after the poison
+    named = int(re.search(r"\bid (\d+) at", msg).group(1))
+    with open_run(out) as ds:
+        last = ds.isel(time=-1)
+        bad = ~np.isfinite(last["velocity"].values).all(axis=1)
+        assert bad[named]
+        assert ds.sizes["time"] >= 2  # frame 0 and the state at the stop
+
+
+def test_time_step_floor_and_stalled_step_guards(tmp_path):
+    cfg = load_config(DAM, [*SMALL, "run.guard.min_dt_fraction=0.99"])
+    with pytest.raises(RunAborted, match=r"time step .* fell below run.guard.min_dt_fraction .* largest speed .* id \d+"):
+        Simulation(cfg, str(tmp_path / "a.nc")).run(progress=False)
+    pm = make_plugin_manager(extra_plugins=[_Stall()])
+    with pytest.raises(RunAborted, match=r"step 60 took 1.2 s, \d+× the median step time"):
+        Simulation(load_config(DAM, SMALL), str(tmp_path / "b.nc"), plugin_manager=pm).run(progress=False)
+    # the last good state stays as the checkpoint: the frame before the stop
+    _, header = read_checkpoint(checkpoint_path(tmp_path / "b.nc"))
+    with open_run(tmp_path / "b.nc") as ds:
+        assert header["frames"] == ds.sizes["time"] - 1 and header["t"] == ds["time"].values[-2]
+
+
+def test_disk_full_stops_with_a_clear_message_and_a_readable_file(tmp_path):
+    """The file-size limit (RLIMIT_FSIZE, SIGXFSZ ignored) makes the writes fail as on a full disk."""
+    import resource
+
+    out = tmp_path / "run.nc"
+
+    def limit():
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (400_000, 400_000))
+
+    r = subprocess.run([sys.executable, "-m", "sphkit.cli", "run", DAM, *_sets(SMALL), "-o", str(out)],
+                       capture_output=True, text=True, env=_env(), timeout=300, preexec_fn=limit)
+    assert r.returncode == 3, r.stderr
+    assert "writing frame" in r.stderr and "failed" in r.stderr and "frames kept" in r.stderr
+    with open_run(out) as ds:
+        n = ds.sizes["time"]
+        assert 1 <= n < 16
+        assert np.isfinite(ds["position"].values).all()
+
+
+# ------------------------------------------------------------------ determinism
+def test_same_config_and_threads_give_identical_output(tmp_path, reference):
+    path = tmp_path / "again.nc"
+    Simulation(load_config(DAM, SMALL), str(path)).run(progress=False)
+    _assert_identical(_frames(path), reference)
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs two numba threads")
+@pytest.mark.parametrize("config", [DAM, PAPER], ids=["default", "paper_method"])
+def test_one_and_two_threads_agree(tmp_path, config):
+    """Every pass computes a particle's sums from its neighbours in one fixed order, whatever
+    thread runs it, and Δt depends only on maxima: the particle fields are bit-identical
+    across thread counts. Summed diagnostics (kinetic energy, mass) add per-thread partial
+    sums in another order: relative 1e-12."""
+    sets = ["case.dx=0.05", "integrator.t_end=0.1", "run.progress=false"]
+    runs = {}
+    for threads in (1, 2):
+        path = tmp_path / f"t{threads}.nc"
+        Simulation(load_config(config, [*sets, f"run.threads={threads}"]), str(path)).run(progress=False)
+        runs[threads] = _frames(path)
+    for name in ("position", "velocity", "density", "pressure", "state", "time", "dt", "n_lost"):
+        assert np.array_equal(runs[1][name], runs[2][name], equal_nan=True), name
+    np.testing.assert_allclose(runs[1]["kinetic_energy"], runs[2]["kinetic_energy"], rtol=1e-12, atol=0)

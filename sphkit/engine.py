@@ -6,7 +6,6 @@ component, and checks the state against the run's guards after every step.
 
 from __future__ import annotations
 
-import json
 import math
 import signal
 import statistics

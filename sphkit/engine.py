@@ -360,10 +360,16 @@ class Simulation:
         pa = self.particles
         mine = {f"particles:{k}" for k in pa._fields}
         theirs = {k for k in arrays if k.startswith("particles:")}
-        if mine != theirs or header["n_particles"] != self.n_total:
-            raise CheckpointError(f"checkpoint of {self.output_path}: particle arrays {sorted(theirs ^ mine)} "
-                                  f"and {header['n_particles']} particles do not match this scene "
-                                  f"({self.n_total} particles)")
+        if header["n_particles"] != self.n_total:
+            why = ""
+            if self.sources:
+                why = (f"; the inlets' particle pools are sized by integrator.t_end: resume with the t_end the run "
+                       f"was started with, {header['config']['integrator']['t_end']:g} s")
+            raise CheckpointError(f"the checkpoint of {self.output_path} holds {header['n_particles']} particles, "
+                                  f"this scene {self.n_total}{why}")
+        if mine != theirs:
+            raise CheckpointError(f"the checkpoint of {self.output_path} does not hold the particle arrays of this "
+                                  f"scene: {sorted(k.split(':', 1)[1] for k in theirs ^ mine)} differ")
         for key in theirs:
             name = key[len("particles:"):]
             old = pa._fields[name]

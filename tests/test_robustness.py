@@ -21,7 +21,7 @@ import pytest
 
 from sphkit.config import load_config
 from sphkit.engine import RunAborted, Simulation
-from sphkit.io.checkpoint import checkpoint_path, read_checkpoint
+from sphkit.io.checkpoint import CheckpointError, checkpoint_path, read_checkpoint
 from sphkit.io.netcdf import open_run
 from sphkit.plugins import hookimpl, make_plugin_manager
 
@@ -299,3 +299,66 @@ def test_one_and_two_threads_agree(tmp_path, config):
     for name in ("position", "velocity", "density", "pressure", "state", "time", "dt", "n_lost"):
         assert np.array_equal(runs[1][name], runs[2][name], equal_nan=True), name
     np.testing.assert_allclose(runs[1]["kinetic_energy"], runs[2]["kinetic_energy"], rtol=1e-12, atol=0)
+
+
+def _inlet_config(path, t_end, threads=1):
+    """A 2 m/s jet through a 40 mm inlet gate into open space (the set-up of tests/test_inlet.py)."""
+    from sphkit.config import validate_config
+
+    return validate_config({
+        "case": {"kind": "scene", "dx": 0.002, "speed": 2.0, "depth": 0.04, "gravity": 0.0,
+                 "domain_lo": [-0.05, -0.03], "domain_hi": [0.45, 0.07],
+                 "bodies": [{"kind": "inlet", "name": "gate", "a": [0.0, 0.0], "b": [0.0, 0.04],
+                             "direction": [1.0, 0.0], "speed": 2.0, "ramp": 0.02}]},
+        "boundary": {"kind": "dummy"},
+        "integrator": {"kind": "predictor_corrector", "t_end": t_end},
+        "output": {"every": 0.005, "path": str(path)},
+        "run": {"threads": threads, "progress": False, "guard": {"max_lost_fraction": 1.0}},
+    })
+
+
+class _SelfInterrupt:
+    """A plugin that sends this process SIGINT after step ``at`` (Ctrl-C during a run)."""
+
+    def __init__(self, at):
+        self.at = at
+
+    @hookimpl
+    def sphkit_step_done(self, run, step, time, dt):
+        if step == self.at:
+            os.kill(os.getpid(), signal.SIGINT)
+
+
+def test_resume_restores_the_inlet_state(tmp_path):
+    """An inlet's buffer, pool and counters (created, inflow mass) come back: a run interrupted
+    by SIGINT part-way and resumed writes the frames and inflow of a straight run."""
+    straight = tmp_path / "straight.nc"
+    s1 = Simulation(_inlet_config(straight, 0.05), str(straight))
+    s1.run(progress=False)
+    part = tmp_path / "part.nc"
+    pm = make_plugin_manager(extra_plugins=[_SelfInterrupt(at=700)])
+    summary = Simulation(_inlet_config(part, 0.05), str(part), plugin_manager=pm).run(progress=False)
+    assert summary["interrupted"] == "SIGINT" and summary["steps"] == 700
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # handlers put back
+    s2 = Simulation(_inlet_config(part, 0.05), str(part), resume=True)
+    assert s2.step_count == 700 and s2.sources["gate"].created > 0 and s2.sources["gate"].inflow_mass > 0
+    s2.run(progress=False)
+    assert s2.sources["gate"].created == s1.sources["gate"].created
+    assert s2.sources["gate"].inflow_mass == s1.sources["gate"].inflow_mass
+    _assert_identical(_frames(part), _frames(straight))
+    with open_run(part) as a, open_run(straight) as b:
+        assert np.array_equal(a["inflow_mass_gate"].values, b["inflow_mass_gate"].values)
+    # the pools are sized by t_end: another t_end is another scene, and the message says so
+    with pytest.raises(CheckpointError, match="sized by integrator.t_end: resume with .* 0.05 s"):
+        Simulation(_inlet_config(part, 0.08), str(part), resume=True)
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs two numba threads")
+def test_inlet_one_and_two_threads_agree(tmp_path):
+    runs = {}
+    for threads in (1, 2):
+        path = tmp_path / f"t{threads}.nc"
+        Simulation(_inlet_config(path, 0.04, threads), str(path)).run(progress=False)
+        runs[threads] = _frames(path)
+    for name in ("position", "velocity", "density", "pressure", "state", "time", "dt", "n_lost"):
+        assert np.array_equal(runs[1][name], runs[2][name], equal_nan=True), name

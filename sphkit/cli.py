@@ -14,6 +14,11 @@ def _load(args):
     return load_config(args.config, args.set or [])
 
 
+def _add_resource_arg(p):
+    p.add_argument("--ignore-resource-limits", action="store_true",
+                   help="go on although the memory or disk estimate exceeds what this machine has")
+
+
 def _add_config_args(p):
     p.add_argument("config", help="YAML config file")
     p.add_argument("--set", action="append", metavar="dotted.key=value",
@@ -25,6 +30,7 @@ def cmd_run(args) -> int:
 
     from sphkit.engine import RunAborted, Simulation
     from sphkit.io.checkpoint import CheckpointError
+    from sphkit.resources import ResourceError
 
     cfg = _load(args)
     if args.resume:
@@ -40,10 +46,16 @@ def cmd_run(args) -> int:
                   f"its checkpoint, or choose another output.path / --output", file=sys.stderr)
             return 2
     try:
-        sim = Simulation(cfg, output_path=out, overwrite=args.overwrite, resume=bool(args.resume))
+        sim = Simulation(cfg, output_path=out, overwrite=args.overwrite, resume=bool(args.resume),
+                         check_resources=not args.ignore_resource_limits)
     except CheckpointError as exc:
         print(f"sphkit run: cannot resume: {exc}", file=sys.stderr)
         return 2
+    except ResourceError as exc:
+        print(f"sphkit run: {exc}", file=sys.stderr)
+        return 2
+    if sim.estimate is not None:
+        print(sim.estimate.describe(), file=sys.stderr)
     print(f"sphkit run: {cfg.name or args.config}: {sim.n_fluid} fluid + {sim.n_total - sim.n_fluid} "
           f"wall particles, t_end = {cfg.integrator.t_end:g} s, start-up {sim.startup_seconds:.2f} s"
           + (f"; resuming at t = {sim.t:.6g} s, step {sim.step_count}" if args.resume else ""),
@@ -115,16 +127,36 @@ def cmd_report(args) -> int:
     return 0
 
 
+def _resources(cfg, args, cmd: str) -> bool:
+    """Print the size and resource estimate of ``cfg``; False (after printing why) if the machine
+    lacks them and --ignore-resource-limits was not given."""
+    from sphkit.resources import ResourceError, check_resources, estimate_resources
+
+    est = estimate_resources(cfg, getattr(args, "output", None))
+    print(est.describe())
+    if args.ignore_resource_limits:
+        return True
+    try:
+        check_resources(est)
+    except ResourceError as exc:
+        print(f"sphkit {cmd}: {exc}", file=sys.stderr)
+        return False
+    return True
+
+
 def cmd_validate(args) -> int:
     cfg = _load(args)
     print(f"{args.config}: valid ({', '.join(f'{s}={getattr(cfg, s).kind}' for s in _slots())})")
-    return 0
+    return 0 if _resources(cfg, args, "validate") else 2
 
 
 def cmd_plan(args) -> int:
     from sphkit.scheduler import build_plan
 
-    print(build_plan(_load(args)).describe())
+    cfg = _load(args)
+    if not _resources(cfg, args, "plan"):  # before the scene is built
+        return 2
+    print(build_plan(cfg).describe())
     return 0
 
 
@@ -269,6 +301,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true", help="log lines instead of a progress bar")
     p.add_argument("--json", action="store_true", help="print the run summary as JSON on stdout")
     p.add_argument("--overwrite", action="store_true", help="replace an existing output file (and its checkpoint)")
+    _add_resource_arg(p)
     p.add_argument("--resume", metavar="RUN.nc",
                    help="continue RUN.nc from its checkpoint (RUN.nc.checkpoint.npz) and append to it; the config "
                    "must be the one it was written with (name, output.path, run.threads, run.progress may differ; "
@@ -301,11 +334,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="OUTDIR", help="where report.md, figures/ and results.nc go (default: DIR)")
     p.add_argument("--field", default="speed", help="field of the side-by-side snapshots (default: speed)")
     p.set_defaults(func=cmd_report)
-    p = sub.add_parser("validate", help="check a config without running it")
+    p = sub.add_parser("validate", help="check a config without running it; print its size and resource estimate")
     _add_config_args(p)
+    _add_resource_arg(p)
     p.set_defaults(func=cmd_validate)
-    p = sub.add_parser("plan", help="print the resolved components, scales and step plan")
+    p = sub.add_parser("plan", help="print the size and resource estimate, the resolved components, scales and step plan")
     _add_config_args(p)
+    _add_resource_arg(p)
     p.set_defaults(func=cmd_plan)
     p = sub.add_parser("plugins", help="list every slot, its kinds and their providers")
     p.add_argument("--json", action="store_true", help="print {slot: {kind: provider}}")

@@ -114,17 +114,26 @@ class Simulation:
     """One run of one config. ``run()`` steps to ``integrator.t_end`` writing frames."""
 
     def __init__(self, config, output_path=None, plugin_manager=None, overwrite: bool = False,
-                 resume: bool = False):
+                 resume: bool = False, check_resources: bool = True):
         """``output_path``: the run file (default ``output.path``); ``overwrite``: replace an
         existing run file (else :meth:`run` refuses it); ``resume``: continue the run file at
         ``output_path`` from its checkpoint (:mod:`sphkit.io.checkpoint`), which must have been
-        written for this config (CheckpointError names what differs)."""
+        written for this config (CheckpointError names what differs); ``check_resources``:
+        refuse, before allocating anything, a scene whose memory or disk estimate
+        (:mod:`sphkit.resources`) exceeds what the machine has (ResourceError)."""
         from sphkit.plugins import default_plugin_manager
 
         self.config = config
         self.overwrite = overwrite
         self.output_path = output_path or config.output.path
         self._resume_from = self._checked_checkpoint() if resume else None
+        #: the size and resource estimate of this run (sphkit.resources.ResourceEstimate)
+        self.estimate = None
+        if check_resources:
+            from sphkit.resources import check_resources as check, estimate_resources
+
+            self.estimate = estimate_resources(config, self.output_path)
+            check(self.estimate)
         self.pm = plugin_manager or default_plugin_manager()
         #: third-party lifecycle hooks that raised and were unregistered (PluginProblem)
         self.plugin_problems = []

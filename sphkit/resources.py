@@ -35,14 +35,15 @@ resources"):
   (:class:`~sphkit.particles.ParticleArrays` and its reordering scratch, the
   :class:`~sphkit.neighbors.CellList`, the scene geometry the plan keeps), the largest
   transient copy (the id-ordered fields of a frame, or the start-up copy of every array when
-  there are periodic passes), the HDF5 chunk caches of the run file (:data:`NETCDF_CHUNK_CACHE`
-  per field variable), plus :data:`BASE_MEMORY`. The arrays equal the nbytes of a real
+  there are periodic passes), the HDF5 chunk caches of the run file (one chunk per field
+  variable, :data:`sphkit.io.netcdf.FIELD_CHUNK_CACHE`), plus :data:`BASE_MEMORY`. The arrays equal the nbytes of a real
   :class:`~sphkit.engine.Simulation`; against the peak RSS of real runs (2 000 – 910 000
   particles, 2-D and 3-D, 11–151 frames, compiled passes loaded from the cache) the estimate
   was −2 … +9 %; a run that compiles its passes first peaks up to 90 MB higher (LLVM);
 * disk: the run file as :class:`~sphkit.io.frames.RunOutput` and
   :class:`~sphkit.io.netcdf.RunWriter` write it (uncompressed fields of every frame, the
-  diagnostics, the static variables, the room reserved per frame: :data:`FRAME_RESERVE_MARGIN`),
+  diagnostics, the static variables, and once the room reserved for the next frame:
+  :data:`FRAME_RESERVE_MARGIN`),
   within 1.4 % of real files, and the checkpoint beside it (twice, while it is rewritten),
   within 1 %;
 * steps: ceil(t_end / Δt0), Δt0 the integrator's step of the fluid at rest
@@ -90,18 +91,11 @@ FILE_HEADER_BYTES = 60_000
 #: frames per chunk of the per-frame scalar variables (time and the diagnostics), as
 #: :mod:`sphkit.io.netcdf` writes them: the file grows by whole chunks of 512 × 8 bytes
 DIAGNOSTIC_CHUNK = 512
-#: bytes of the HDF5 chunk cache of each variable of a run file, netCDF-C's default
-#: (``netCDF4.get_chunk_cache()``: 64 MiB since netCDF-C 4.7.4). Each per-frame field is
-#: written one chunk per frame, and the cache keeps the written chunks until it is full, so a
-#: run of ~10⁵ particles with ~100 frames holds 6 × 64 MiB of them by its end (measured)
-NETCDF_CHUNK_CACHE = 64 * 1024 * 1024
 #: HDF5 bytes per chunk of a per-frame field (its B-tree entry), measured
 CHUNK_OVERHEAD = 48
-#: room reserved for each frame before it is written (sphkit.io.netcdf ``_reserve_space``, by
-#: posix_fallocate: 1.1 × the frame's bytes + 256 KiB); the reserved blocks stay in the file
-#: (measured: from the second frame on, a run file grows by exactly that per frame), so a frame
-#: of 2 000 particles takes 0.37 MB, not 0.1 MB. Set the factor to 1 and the margin to 0 should
-#: the writer trim them.
+#: room the writer makes sure of before each frame (sphkit.io.netcdf ``_reserve_space``: 1.1 ×
+#: the frame's bytes + 256 KiB, allocated past the end of the file and given back at close):
+#: the disk needs it once, on top of the file
 FRAME_RESERVE_FACTOR = 1.1
 FRAME_RESERVE_MARGIN = 256 * 1024
 #: bytes of a checkpoint besides its arrays: the JSON header (the config) and the .npz
@@ -134,13 +128,13 @@ class ResourceEstimate:
     n_cells: int  #: cells of the cell list, ghost layers included
     memory_bytes: int  #: peak memory of the run [bytes]: arrays + :data:`BASE_MEMORY`
     array_bytes: int  #: the run's arrays [bytes] (see ``memory_parts``)
-    frame_bytes: int  #: disk per frame [bytes]: fields and diagnostics, or the room reserved for them
+    frame_bytes: int  #: disk per frame [bytes]: fields and diagnostics, with HDF5's chunk entries
     frame_data_bytes: int  #: the data of a frame [bytes]: its fields and diagnostics
     static_bytes: int  #: disk once per file [bytes]: header, static variables, coordinates
     n_frames: int  #: frames written: 1 + ceil(t_end / output.every) (fewer if run.until stops it)
     run_file_bytes: int  #: the netCDF run file at the end [bytes]
     checkpoint_bytes: int  #: one checkpoint file beside it [bytes] (0: this engine writes none)
-    disk_bytes: int  #: disk the run needs at its peak [bytes]: the run file and its checkpoint(s)
+    disk_bytes: int  #: disk the run needs at its peak [bytes]: the run file, its checkpoint(s), the room reserved for a frame
     steps: int  #: time steps, a lower bound: ceil(t_end / dt0)
     dt0: float  #: the integrator's step of the fluid at rest [s]
     t_end: float  #: [s]
@@ -581,15 +575,12 @@ def _field_sizes(dim: int, terms) -> list[int]:
 
 
 def _chunk_caches(n: int, sizes: list[int], n_frames: int) -> int:
-    """Bytes the HDF5 chunk caches of the field variables hold by the end of the run: each
-    variable's cache (:data:`NETCDF_CHUNK_CACHE`) keeps the chunks (one frame each) written
-    through it until it is full; a chunk larger than the cache is not cached."""
-    total = 0
-    for size in sizes:
-        chunk = n * size
-        if 0 < chunk <= NETCDF_CHUNK_CACHE:
-            total += min(n_frames, NETCDF_CHUNK_CACHE // chunk) * chunk
-    return total
+    """Bytes the HDF5 chunk caches of the field variables hold: the writer gives each one slot
+    of :data:`sphkit.io.netcdf.FIELD_CHUNK_CACHE` bytes, so each keeps at most its last chunk
+    (one frame); a chunk larger than the cache is not cached."""
+    from sphkit.io.netcdf import FIELD_CHUNK_CACHE
+
+    return sum(n * size for size in sizes if 0 < n * size <= FIELD_CHUNK_CACHE) if n_frames else 0
 
 
 def _cells(domain, support: float, dim: int) -> int:
@@ -627,14 +618,13 @@ def estimate_resources(config, output_path=None) -> ResourceEstimate:
     t_end, every = float(integ.t_end), float(out.every)
     n_frames = 1 + max(0, math.ceil(t_end / every * (1 - 1e-9)))
     # a frame on disk: its data (the scalars in chunks of DIAGNOSTIC_CHUNK frames, 8 bytes a
-    # frame on average), or the room reserved for it where that is more (FRAME_RESERVE_*)
+    # frame on average)
     data = sum(sizes) * n + 8 * n_scalars
-    frame = max(frame_fields + 8 * n_scalars, int(FRAME_RESERVE_FACTOR * data) + FRAME_RESERVE_MARGIN)
+    frame = frame_fields + 8 * n_scalars
+    reserve = int(FRAME_RESERVE_FACTOR * data) + FRAME_RESERVE_MARGIN
     # static: particle ids (int64), mass (float64), tag (int8), body (int16); the scalars' first chunk
     static = FILE_HEADER_BYTES + n * (8 + 8 + 1 + 2) + n_scalars * 8 * DIAGNOSTIC_CHUNK
-    # the first frame's reserve does not stay (HDF5 trims the file once, when the frame creates
-    # the per-frame variables; measured): the first frame adds its data only
-    run_file = static + frame_fields + 8 * n_scalars + (n_frames - 1) * frame
+    run_file = static + n_frames * frame
     has_velocity = any(getattr(b, "velocity", None) is not None for b in config.case.bodies() if b.role == "fluid")
     parts = _memory(n, n_fluid, dim, n_cells, terms, has_velocity, frame_fields)
     parts["netCDF chunk caches"] = _chunk_caches(n, sizes, n_frames)
@@ -646,9 +636,9 @@ def estimate_resources(config, output_path=None) -> ResourceEstimate:
     if hasattr(out, "checkpoint_every"):
         checkpoint = parts["particle arrays"] + CHECKPOINT_HEADER_BYTES
         rewritten = n_frames > 1 and out.checkpoint_every >= 1
-        disk = run_file + (2 if rewritten else 1) * checkpoint
+        disk = run_file + (2 if rewritten else 1) * checkpoint + reserve
     else:
-        disk = run_file
+        disk = run_file + reserve
     dt0 = integ.time_step(h, c0, 0.0, g, nu)
     steps = max(math.ceil(t_end / dt0 * (1 - 1e-12)), n_frames - 1)
     return ResourceEstimate(

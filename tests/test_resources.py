@@ -210,9 +210,8 @@ def test_disk_per_frame_matches_the_growth_of_the_run_file(short_runs):
     (e2, _, size2), (e5, _, size5) = short_runs
     growth = (size5 - size2) / (e5.n_frames - e2.n_frames)
     assert e2.frame_bytes == e5.frame_bytes
-    # the file grows by the frame's data, or by the room the writer reserves for it where that
-    # stays in the file (R.FRAME_RESERVE_*): the estimate is the larger, an upper bound
-    assert 0.98 * e2.frame_data_bytes <= growth <= 1.02 * e2.frame_bytes  # measured: growth = frame_bytes
+    # the file grows by the frame's data (the room reserved for the next frame is not in it)
+    assert 0.98 * e2.frame_bytes <= growth <= 1.02 * e2.frame_bytes
     for e, size in ((e2, size2), (e5, size5)):
         assert 0.95 * size <= e.run_file_bytes <= 1.05 * size  # measured +0.3 %
 
@@ -252,12 +251,9 @@ def test_free_disk_is_read_at_the_nearest_existing_directory(tmp_path):
 
 
 def test_the_engine_constants_the_estimate_repeats():
-    import netCDF4
-
     from sphkit import engine
 
     assert (R._NEIGHBOUR_SKIN, R._X_SLABS_3D) == (engine.NEIGHBOUR_SKIN, engine.X_SLABS_3D)
-    assert R.NETCDF_CHUNK_CACHE == netCDF4.get_chunk_cache()[0]
     # the cell count is that of the engine's grid
     cfg = config("dam_break_3d.yaml", "case.dx=0.01")
     e = estimate_resources(cfg)

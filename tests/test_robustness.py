@@ -65,6 +65,21 @@ def reference(tmp_path_factory):
     return _frames(path)
 
 
+# ------------------------------------------------------------------ size guard
+def test_a_runaway_dx_is_refused_by_validate_plan_and_run_before_anything_is_built(tmp_path):
+    out = tmp_path / "huge.nc"
+    for cmd in ("validate", "plan", "run"):
+        t0 = time.perf_counter()
+        r = _cli(cmd, DAM, "--set", "case.dx=1e-9", *(["-o", str(out)] if cmd == "run" else []))
+        assert time.perf_counter() - t0 < 60  # the interpreter and imports; nothing of 1e18 particles
+        assert r.returncode == 2, (cmd, r.stderr)
+        assert "case.dx" in r.stderr and "--ignore-resource-limits" in r.stderr
+        if cmd != "run":
+            assert "particles: 2.0e18 fluid" in r.stdout and "memory ≈" in r.stdout and "per frame" in r.stdout
+            assert "steps ≥" in r.stdout
+    assert list(tmp_path.iterdir()) == []
+
+
 # ------------------------------------------------------------------ output files
 def test_existing_output_is_refused_then_replaced_with_overwrite(tmp_path):
     out = tmp_path / "run.nc"

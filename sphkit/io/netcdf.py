@@ -92,6 +92,12 @@ _COORDS = ("time", "particle", "spatial")
 # Attributes that CF requires to have the data type of their variable.
 _TYPED_ATTRS = frozenset({"flag_values", "flag_masks", "valid_min", "valid_max", "valid_range"})
 _TIME_CHUNK = 512
+#: HDF5 chunk cache of a per-frame field variable while writing [bytes], with one slot: a frame
+#: is one chunk, written whole and never read back, so the cache holds at most the last one.
+#: netCDF's default (64 MiB, 1000 slots per variable) keeps every frame written in memory until
+#: it is full: 544 MB peak against 255 MB for 101 frames of 86 018 particles (measured).
+#: (A size of 0 means netCDF's default, not "no cache".)
+FIELD_CHUNK_CACHE = 4 * 1024 * 1024
 #: netCDF's default fill of a double (9.969e36), which marks unwritten times in files whose
 #: time variable has no NaN fill
 _NETCDF_DEFAULT_FILL_F8 = 9.9e36
@@ -234,9 +240,13 @@ class RunWriter:
         return i
 
     def close(self) -> None:
-        """Close the file (idempotent)."""
+        """Close the file (idempotent), and free the disk blocks reserved past its end."""
         if self._ds.isopen():
             self._ds.close()
+            try:
+                os.truncate(self.path, self.path.stat().st_size)
+            except OSError:
+                pass
 
     def __enter__(self) -> RunWriter:
         return self
@@ -268,6 +278,9 @@ def _open_for_append(path: Path, n: int, dim: int, frame: int):
                              f"expected {n} in {dim}-D")
         if sizes.get("time", 0) < frame:
             raise ValueError(f"{path}: {sizes.get('time', 0)} frames, cannot append at frame {frame}")
+        for var in ds.variables.values():
+            if var.dimensions[:2] == ("time", "particle"):
+                var.set_var_chunk_cache(size=FIELD_CHUNK_CACHE, nelems=1, preemption=1.0)
     except BaseException:
         ds.close()
         raise
@@ -452,7 +465,8 @@ def _append_frame(ds, metadata: Mapping[str, tuple[str, str]], i: int, time,
     for name, arr in arrays.items():
         if name not in ds.variables:
             dims, chunks = _field_dims(arr.ndim == 2, n, dim)
-            _create_variable(ds, metadata, name, arr.dtype, dims, chunks)
+            _create_variable(ds, metadata, name, arr.dtype, dims, chunks).set_var_chunk_cache(
+                size=FIELD_CHUNK_CACHE, nelems=1, preemption=1.0)
         ds.variables[name][i] = arr
     for name, value in scalars.items():
         if name not in ds.variables:
@@ -466,22 +480,52 @@ def _append_frame(ds, metadata: Mapping[str, tuple[str, str]], i: int, time,
 #: room reserved for a frame beyond its raw bytes: HDF5's chunk index and metadata [bytes]
 _FRAME_RESERVE_MARGIN = 256 * 1024
 _FULL_ERRNOS = (errno.ENOSPC, errno.EFBIG, errno.EDQUOT)
+#: fallocate(2) mode: allocate blocks past the end of the file without changing its size
+_FALLOC_FL_KEEP_SIZE = 1
+
+
+def _linux_fallocate():
+    """libc's fallocate(fd, mode, offset, len), or None where there is none (not Linux)."""
+    import ctypes
+
+    try:
+        func = ctypes.CDLL(None, use_errno=True).fallocate
+    except (AttributeError, OSError):
+        return None
+    func.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_int64, ctypes.c_int64]
+    func.restype = ctypes.c_int
+    return func
+
+
+_fallocate = _linux_fallocate()
 
 
 def _reserve_space(path: Path, nbytes: int) -> None:
-    """Allocate disk blocks for the next frame (``nbytes`` of data plus a margin) at the end
-    of ``path`` before HDF5 writes it, so that a full disk (or a file-size limit) is found
-    while the file is still consistent: OSError then, and nothing of the frame is written.
-    HDF5 writes the frame into the reserved blocks and trims the file to its own end at the
-    sync. Where the file system cannot reserve blocks, nothing is reserved."""
+    """Make sure the next frame (``nbytes`` of data plus a margin) fits before HDF5 writes it,
+    so that a full disk or a file-size limit is found while the file is still consistent:
+    OSError then, and nothing of the frame is written (a write that fails inside HDF5 leaves
+    a file that no longer opens). The limit is the process's RLIMIT_FSIZE; the disk blocks
+    are allocated past the end of the file without changing its size (Linux fallocate with
+    FALLOC_FL_KEEP_SIZE), and HDF5 then writes the frame into them. Where the file system
+    cannot allocate ahead, nothing is reserved."""
+    import resource
+
     need = int(nbytes * 1.1) + _FRAME_RESERVE_MARGIN
+    size = path.stat().st_size
+    limit = resource.getrlimit(resource.RLIMIT_FSIZE)[0]
+    if limit != resource.RLIM_INFINITY and size + need > limit:
+        raise OSError(errno.EFBIG, f"no room for the next frame ({need / 1e6:.2f} MB) in {path}: the file-size "
+                                   f"limit (ulimit -f) is {limit / 1e6:.2f} MB")
+    if _fallocate is None:
+        return
+    import ctypes
+
     fd = os.open(path, os.O_WRONLY)
     try:
-        os.posix_fallocate(fd, os.fstat(fd).st_size, need)
-    except OSError as exc:
-        if exc.errno in _FULL_ERRNOS:
-            raise OSError(exc.errno, f"no room for the next frame ({need / 1e6:.2f} MB) in {path}: "
-                                     f"{os.strerror(exc.errno)}") from None
+        if _fallocate(fd, _FALLOC_FL_KEEP_SIZE, size, need) != 0:
+            err = ctypes.get_errno()
+            if err in _FULL_ERRNOS:
+                raise OSError(err, f"no room for the next frame ({need / 1e6:.2f} MB) in {path}: {os.strerror(err)}")
     finally:
         os.close(fd)
 

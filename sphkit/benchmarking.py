@@ -56,7 +56,7 @@ def _output_frame_time(sim, repeats: int) -> float:
     order, netCDF append and sync) to the run's output path, which is overwritten."""
     from sphkit.io.frames import RunOutput
 
-    sim.output = RunOutput(sim)
+    sim.output = RunOutput(sim, overwrite=True)
     try:
         return _median_time(lambda: sim.write_frame(0.0), repeats)
     finally:

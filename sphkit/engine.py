@@ -23,6 +23,7 @@ from numba import njit, prange
 from sphkit.io.checkpoint import (CheckpointError, checkpoint_path, config_differences, read_checkpoint,
                                   write_checkpoint)
 from sphkit.io.frames import RunOutput
+from sphkit.io.netcdf import open_run
 from sphkit.neighbors import CellGrid, CellList
 from sphkit.particles import FLUID, LOST
 from sphkit.physics.wcsph import PHASES, unread_before_rates
@@ -332,6 +333,11 @@ class Simulation:
         if not run_file.exists():
             raise CheckpointError(f"--resume {run_file}: no such run file")
         arrays, header = read_checkpoint(checkpoint_path(run_file))
+        with open_run(run_file) as ds:
+            frames = ds.sizes.get("time", 0)
+        if frames < header["frames"]:
+            raise CheckpointError(f"{run_file} has {frames} complete frames, its checkpoint was written after "
+                                  f"{header['frames']}: they do not belong together")
         diff = config_differences(header["config"], self.config.model_dump(mode="json"))
         if diff:
             raise CheckpointError(f"the checkpoint of {run_file} was written for another config; it differs in "
@@ -406,9 +412,9 @@ class Simulation:
 
     # ----------------------------------------------------------------- guards
     def _describe_particles(self, mask: np.ndarray, limit: int = 5, order: np.ndarray | None = None) -> str:
-        """'ids [a, b, ...] at (x, y), ...' of the first ``limit`` particles of ``mask`` (in the
-        current order), or of the indices ``order`` if given; ids are the permanent ids of the
-        run file's ``particle`` coordinate."""
+        """'id a at (x, y) m, id b at (...) m and k more' for the first ``limit`` particles of
+        ``mask`` (in the current order), or of the indices ``order`` if given; ids are the
+        permanent ids of the run file's ``particle`` coordinate."""
         pa = self.particles
         idx = np.flatnonzero(mask) if order is None else np.asarray(order)
         shown = idx[:limit]

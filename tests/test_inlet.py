@@ -108,13 +108,13 @@ def test_new_particles_never_overlap(jets, threads):
 
 
 def test_threads_agree(jets):
-    """1 and 2 threads give the same inflow: the same number of particles created, fronts within
-    one dx (the pair sums are reassociated differently, nothing else differs)."""
+    """1 and 2 threads give the same inflow: the same number of particles created and the same
+    particles in the same places (every pass sums a particle's neighbours in one fixed order
+    whatever thread runs it; docs/robustness.md, Determinism)."""
     (d1, s1), (d2, s2) = jets[1], jets[2]
     assert s1.sources["gate"].created == s2.sources["gate"].created
-    f1 = d1.position.values[-1][d1.state.values[-1] == FLUID][:, 0].max()
-    f2 = d2.position.values[-1][d2.state.values[-1] == FLUID][:, 0].max()
-    assert abs(f1 - f2) < DX
+    assert np.array_equal(d1.state.values, d2.state.values)
+    assert np.array_equal(d1.position.values, d2.position.values)
 
 
 def test_inflow_mass_diagnostic(jets):

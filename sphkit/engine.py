@@ -427,7 +427,6 @@ class Simulation:
         g = self.config.run.guard
         rho0 = self.scales.rho0
         pa = self.particles
-        fluid = pa.tag == FLUID
         if st.n_lost > self._lost_checked:
             # a particle whose position went non-finite leaves every cell: the neighbour build
             # marks it lost, but it is a blow-up, not fluid that left the domain
@@ -440,10 +439,10 @@ class Simulation:
         if st.n_bad:
             finite = np.isfinite(pa.rho) & np.isfinite(pa.vel).all(axis=0) & np.isfinite(pa.acc).all(axis=0)
             return (f"{st.n_bad} fluid particle(s) have non-finite velocity, acceleration or density: "
-                    + self._describe_particles(fluid & ~finite))
+                    + self._describe_particles((pa.tag == FLUID) & ~finite))
         lo, hi = (1 - g.density_tolerance) * rho0, (1 + g.density_tolerance) * rho0
         if st.rho_min < lo or st.rho_max > hi:
-            out = fluid & ((pa.rho < lo) | (pa.rho > hi))
+            out = (pa.tag == FLUID) & ((pa.rho < lo) | (pa.rho > hi))
             worst = np.flatnonzero(out)[np.argsort(-np.abs(pa.rho[out] - rho0))]
             return (f"fluid density left [{lo:g}, {hi:g}] kg/m3 (run.guard.density_tolerance = {g.density_tolerance}): "
                     f"min {st.rho_min:.6g}, max {st.rho_max:.6g}; {out.sum()} particle(s), worst first: "

@@ -475,7 +475,9 @@ class Simulation:
     def _install_signal_handlers(self):
         """SIGINT and SIGTERM set ``self.interrupted`` (the loop then ends after the step in
         hand); a second one acts as it would without sphkit. Only in the main thread (a
-        worker thread cannot take signals). Returns the previous handlers."""
+        worker thread cannot take signals), and not for a signal the process ignores (a job
+        started in the background with ``&`` or ``nohup`` ignores SIGINT, as it should stay).
+        Returns the previous handlers."""
         self.interrupted = None
         if threading.current_thread() is not threading.main_thread():
             return {}
@@ -487,7 +489,8 @@ class Simulation:
                 signal.signal(sig, old)
 
         for sig in INTERRUPT_SIGNALS:
-            previous[sig] = signal.signal(sig, handler)
+            if signal.getsignal(sig) is not signal.SIG_IGN:
+                previous[sig] = signal.signal(sig, handler)
         return previous
 
     def _write(self, what: str, func, *args):

@@ -152,8 +152,11 @@ def test_sigkill_at_random_moments_leaves_readable_files_and_resume_is_bit_ident
 @pytest.mark.parametrize("sig, code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
 def test_sigterm_and_sigint_end_cleanly_with_a_checkpoint(tmp_path, reference, sig, code):
     out = tmp_path / "run.nc"
+    # as a run started from a terminal: a test session started in the background ignores SIGINT,
+    # and its children would inherit that
     proc = subprocess.Popen([sys.executable, "-m", "sphkit.cli", "run", DAM, *_sets(SMALL), "-o", str(out)],
-                            env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.time() + 120
     while time.time() < deadline and proc.poll() is None:
         time.sleep(0.02)
@@ -352,9 +355,13 @@ def test_resume_restores_the_inlet_state(tmp_path):
     s1.run(progress=False)
     part = tmp_path / "part.nc"
     pm = make_plugin_manager(extra_plugins=[_SelfInterrupt(at=700)])
-    summary = Simulation(_inlet_config(part, 0.05), str(part), plugin_manager=pm).run(progress=False)
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)  # as in a terminal session
+    try:
+        summary = Simulation(_inlet_config(part, 0.05), str(part), plugin_manager=pm).run(progress=False)
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # handlers put back
+    finally:
+        signal.signal(signal.SIGINT, before)
     assert summary["interrupted"] == "SIGINT" and summary["steps"] == 700
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # handlers put back
     s2 = Simulation(_inlet_config(part, 0.05), str(part), resume=True)
     assert s2.step_count == 700 and s2.sources["gate"].created > 0 and s2.sources["gate"].inflow_mass > 0
     s2.run(progress=False)
@@ -377,3 +384,22 @@ def test_inlet_one_and_two_threads_agree(tmp_path):
         runs[threads] = _frames(path)
     for name in ("position", "velocity", "density", "pressure", "state", "time", "dt", "n_lost"):
         assert np.array_equal(runs[1][name], runs[2][name], equal_nan=True), name
+
+
+class _SeeSigint:
+    @hookimpl
+    def sphkit_step_done(self, run, step, time, dt):
+        if step == 1:
+            self.seen = signal.getsignal(signal.SIGINT)
+
+
+def test_a_run_started_with_sigint_ignored_keeps_ignoring_it(tmp_path):
+    """A job started in the background (``&``, ``nohup``) ignores SIGINT; sphkit leaves it so."""
+    see = _SeeSigint()
+    before = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        Simulation(load_config(DAM, [*SMALL, "integrator.t_end=0.01"]), str(tmp_path / "r.nc"),
+                   plugin_manager=make_plugin_manager(extra_plugins=[see])).run(progress=False)
+        assert see.seen is signal.SIG_IGN and signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGINT, before)

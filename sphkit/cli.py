@@ -76,10 +76,12 @@ def cmd_run(args) -> int:
     if args.json:
         print(json.dumps(summary))
     if summary["interrupted"]:
+        import shlex
         import signal
 
-        print(f"sphkit run: checkpoint {summary['checkpoint']}; continue with: sphkit run {args.config} "
-              + "".join(f"--set {s} " for s in (args.set or [])) + f"--resume {out}", file=sys.stderr)
+        print(f"sphkit run: checkpoint {summary['checkpoint']}; continue with: sphkit run {shlex.quote(args.config)} "
+              + "".join(f"--set {shlex.quote(s)} " for s in (args.set or [])) + f"--resume {shlex.quote(out)}",
+              file=sys.stderr)
         return 128 + int(getattr(signal, summary["interrupted"]))
     return 0
 

@@ -185,8 +185,8 @@ def check_stable(cfg, ds, summary, monitor, aborted, band, report, t_end=None):
 # ------------------------------------------------------------------------------- dam break
 #: Density bands (ρ/ρ0 − 1, checked after every step): the measured per-step extremes of
 #: docs/stability.md (single-threaded, 2026-12-19) widened by about 1.5×, rounded out; the
-#: guard's own band is ±0.5. Per-step extremes are single particles at an impact, which
-#: depend on round-off (thread count), hence the margin.
+#: guard's own band is ±0.5. Per-step extremes are single particles at an impact, which move
+#: with any small change of the method or the scene, hence the margin.
 DAM_CASES = {
     # name: (config, overrides, density band, marks); measured per step:
     # default dx 0.01: −9.29 / +9.58 % (at the far-wall impact, T ≈ 3.0); 221 s on 1 thread
@@ -195,9 +195,7 @@ DAM_CASES = {
     "paper_dx0.01": ("dam_break_paper_method.yaml", [], (-0.11, 0.13), [pytest.mark.slow, pytest.mark.long]),
     # default dx 0.005: −9.89 / +11.38 %; 1 811 s on 1 thread (long)
     "default_dx0.005": ("dam_break.yaml", ["case.dx=0.005"], (-0.15, 0.17), [pytest.mark.slow, pytest.mark.long]),
-    # paper's method dx 0.005: −7.86 / +10.07 % measured to T = 5.71 only (the run was stopped
-    # there; the far-wall impact, where every run here has its extremes, is at T ≈ 3): not yet
-    # measured to T = 8, docs/stability.md
+    # paper's method dx 0.005: −7.86 / +10.07 % (at the far-wall impact); 2 611 s on 1 thread (long)
     "paper_dx0.005": ("dam_break_paper_method.yaml", ["case.dx=0.005"], (-0.12, 0.15), [pytest.mark.slow, pytest.mark.long]),
 }
 

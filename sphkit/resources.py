@@ -42,7 +42,8 @@ resources"):
   was −2 … +9 %; a run that compiles its passes first peaks up to 90 MB higher (LLVM);
 * disk: the run file as :class:`~sphkit.io.frames.RunOutput` and
   :class:`~sphkit.io.netcdf.RunWriter` write it (uncompressed fields of every frame, the
-  diagnostics, the static variables, and once the room reserved for the next frame:
+  diagnostics, the static variables, with ``output.static_walls: once`` the walls' fields
+  written once and left out of each frame, and once the room reserved for the next frame:
   :data:`FRAME_RESERVE_MARGIN`),
   within 1.4 % of real files, and the checkpoint beside it (twice, while it is rewritten),
   within 1 %;
@@ -88,6 +89,9 @@ BASE_MEMORY = 250_000_000
 #: bytes of a netCDF file before any particle data: coordinates' metadata, global attributes
 #: (the config as YAML), HDF5 superblock and object headers (measured 50–75 kB)
 FILE_HEADER_BYTES = 60_000
+#: bytes a file with ``output.static_walls: once`` takes beyond its data: the HDF5 object
+#: headers of the two particle axes and the fields written once (measured 3.3–5.0 kB)
+STATIC_LAYOUT_BYTES = 5_000
 #: frames per chunk of the per-frame scalar variables (time and the diagnostics), as
 #: :mod:`sphkit.io.netcdf` writes them: the file grows by whole chunks of 512 × 8 bytes
 DIAGNOSTIC_CHUNK = 512
@@ -561,10 +565,15 @@ def _memory(n: int, n_fluid: int, dim: int, n_cells: int, terms, has_velocity: b
 
 
 def _field_sizes(dim: int, terms, out=None) -> list[int]:
-    """Bytes per particle of each per-frame field of the run file: position, velocity (dim ×
-    float64), density, pressure (float64), lost, state (int8), then the terms' fields; only
-    those ``out.fields`` names (the output section; all if None), and floating ones at 4 bytes
-    with ``out.precision: float32``. Compression is not counted (an upper bound)."""
+    """Bytes per particle of each per-frame field of the run file (:func:`_named_field_sizes`)."""
+    return [size for _, size in _named_field_sizes(dim, terms, out)]
+
+
+def _named_field_sizes(dim: int, terms, out=None) -> list[tuple[str, int]]:
+    """(name, bytes per particle) of each per-frame field of the run file: position, velocity
+    (dim × float64), density, pressure (float64), lost, state (int8), then the terms' fields;
+    only those ``out.fields`` names (the output section; all if None), and floating ones at 4
+    bytes with ``out.precision: float32``. Compression is not counted (an upper bound)."""
     import numpy as np
 
     chosen = getattr(out, "fields", None)
@@ -576,17 +585,18 @@ def _field_sizes(dim: int, terms, out=None) -> list[int]:
         for name, (array, *_) in t.fields.items():
             vector, dtype = arrays.get(array, (False, np.float64))
             named.append((name, _rows(vector, dim) * np.dtype(dtype).itemsize, np.dtype(dtype).kind == "f"))
-    return [size // 2 if half and floating else size for name, size, floating in named
+    return [(name, size // 2 if half and floating else size) for name, size, floating in named
             if chosen is None or name in chosen]
 
 
-def _chunk_caches(n: int, sizes: list[int], n_frames: int) -> int:
-    """Bytes the HDF5 chunk caches of the field variables hold: the writer gives each one slot
-    of :data:`sphkit.io.netcdf.FIELD_CHUNK_CACHE` bytes, so each keeps at most its last chunk
-    (one frame); a chunk larger than the cache is not cached."""
+def _chunk_caches(chunks: list[int], n_frames: int) -> int:
+    """Bytes the HDF5 chunk caches of the field variables hold, given each variable's chunk
+    (one frame of it) [bytes]: the writer gives each one slot of
+    :data:`sphkit.io.netcdf.FIELD_CHUNK_CACHE` bytes, so each keeps at most its last chunk; a
+    chunk larger than the cache is not cached."""
     from sphkit.io.netcdf import FIELD_CHUNK_CACHE
 
-    return sum(n * size for size in sizes if 0 < n * size <= FIELD_CHUNK_CACHE) if n_frames else 0
+    return sum(c for c in chunks if 0 < c <= FIELD_CHUNK_CACHE) if n_frames else 0
 
 
 def _cells(domain, support: float, dim: int) -> int:
@@ -608,6 +618,8 @@ def estimate_resources(config, output_path=None) -> ResourceEstimate:
     ``config.output.path``). Allocates nothing of the run's size: for a fine ``case.dx`` the
     counts are scaled from a coarse reference scene (module docstring), so that dx = 1e-9 m
     (≈ 10¹⁸ particles) returns in about 0.1 s."""
+    from sphkit.config.model import STATIC_WALL_FIELDS
+
     dim, dx, h, support, c0, nu, g = _scales(config)
     instances, _ = _instances(config)
     domain = _domain(config, instances)
@@ -617,23 +629,33 @@ def estimate_resources(config, output_path=None) -> ResourceEstimate:
     terms = _terms(config, dim, dx, h, support, c0, nu, g)
     n_cells = _cells(domain, support, dim)
     integ, out = config.integrator, config.output
-    sizes = _field_sizes(dim, terms, out)
-    frame_fields = sum(sizes) * n + len(sizes) * CHUNK_OVERHEAD
+    named = _named_field_sizes(dim, terms, out)
+    sizes = [size for _, size in named]
+    # output.static_walls: once: the walls' position, velocity, lost and state are written once
+    # (sphkit.io.frames.static_particles: every wall particle of a built-in scene), unless every
+    # particle or none is a wall (the ordinary layout then)
+    n_static = n_wall if getattr(out, "static_walls", "every_frame") == "once" and 0 < n_wall < n else 0
+    once = sum(size for name, size in named if name in STATIC_WALL_FIELDS) if n_static else 0
+    chunks = [(n - n_static if name in STATIC_WALL_FIELDS else n) * size for name, size in named]
+    frame_fields = sum(chunks) + len(sizes) * CHUNK_OVERHEAD
     # time and the diagnostics: kinetic_energy, total_mass, max_speed, n_lost, dt, density_min/max
     n_scalars = 1 + 7 + sum(len(t.diagnostics) for t in terms)
     t_end, every = float(integ.t_end), float(out.every)
     n_frames = out.frame_count(t_end) if hasattr(out, "frame_count") else 1 + max(0, math.ceil(t_end / every * (1 - 1e-9)))
     # a frame on disk: its data (the scalars in chunks of DIAGNOSTIC_CHUNK frames, 8 bytes a
     # frame on average)
-    data = sum(sizes) * n + 8 * n_scalars
+    data = sum(chunks) + 8 * n_scalars
     frame = frame_fields + 8 * n_scalars
     reserve = int(FRAME_RESERVE_FACTOR * data) + FRAME_RESERVE_MARGIN
     # static: particle ids (int64), mass (float64), tag (int8), body (int16); the scalars' first chunk
     static = FILE_HEADER_BYTES + n * (8 + 8 + 1 + 2) + n_scalars * 8 * DIAGNOSTIC_CHUNK
+    if n_static:  # the fields written once, and the ids along static_particle and moving_particle (int64)
+        static += n_static * once + 8 * n + STATIC_LAYOUT_BYTES
     run_file = static + n_frames * frame
     has_velocity = any(getattr(b, "velocity", None) is not None for b in config.case.bodies() if b.role == "fluid")
-    parts = _memory(n, n_fluid, dim, n_cells, terms, has_velocity, frame_fields)
-    parts["netCDF chunk caches"] = _chunk_caches(n, sizes, n_frames)
+    # the id-ordered copies of a frame hold every particle, whatever is written
+    parts = _memory(n, n_fluid, dim, n_cells, terms, has_velocity, sum(sizes) * n + len(sizes) * CHUNK_OVERHEAD)
+    parts["netCDF chunk caches"] = _chunk_caches(chunks, n_frames)
     arrays = sum(parts.values())
     # the checkpoint beside the run file (sphkit.io.checkpoint, where this engine writes one):
     # every particle array, uncompressed; rewritten atomically, so while a new one is written

@@ -1,17 +1,21 @@
-"""Output options: the fields written, float32 storage, zlib compression and windows of denser
-frames (the ``output`` section), and the size estimate that follows them."""
+"""Output options: the fields written, float32 storage, zlib compression, windows of denser
+frames and static walls written once (the ``output`` section), and the size estimate that
+follows them."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import netCDF4
 import numpy as np
 import pytest
+import xarray as xr
 
 import sphkit
 from sphkit.config import ConfigError, load_config
 from sphkit.engine import Simulation
-from sphkit.resources import estimate_resources
+from sphkit.io.netcdf import RunWriter
+from sphkit.resources import STATIC_LAYOUT_BYTES, estimate_resources
 
 CONFIG = Path(__file__).resolve().parents[1] / "configs" / "dam_break.yaml"
 BASE = ["case.dx=0.05", "integrator.t_end=0.05", "output.every=0.01", "run.progress=false", "run.threads=1"]
@@ -77,6 +81,7 @@ def test_windows_add_denser_frames_and_the_steps_land_on_them(tmp_path):
     ("output.precision=float16", "output.precision"),
     ("output.compression=10", "output.compression"),
     ("output.fields=[density, density]", "output.fields"),
+    ("output.static_walls=sometimes", "output.static_walls = 'sometimes': Input should be 'every_frame' or 'once'"),
 ])
 def test_bad_output_options_are_refused(override, key):
     with pytest.raises(ConfigError) as err:
@@ -89,3 +94,88 @@ def test_an_unknown_field_is_refused_before_the_run(tmp_path):
     with pytest.raises(ValueError, match=r"output\.fields: \['vorticity'\].*allowed: \['position', 'velocity'"):
         Simulation(cfg)
     assert not (tmp_path / "x.nc").exists()
+
+
+def _same_run(a, b) -> None:
+    """The datasets of two runs of one config but for the output options are identical: every
+    variable, coordinate and attribute (the config text aside, which names the options)."""
+    assert {k: v for k, v in a.attrs.items() if k not in ("config_yaml", "history")} == \
+        {k: v for k, v in b.attrs.items() if k not in ("config_yaml", "history")}
+    xr.testing.assert_identical(a.load().drop_attrs(deep=False), b.load().drop_attrs(deep=False))
+    assert list(a.data_vars) == list(b.data_vars)
+
+
+def test_static_walls_once_reads_back_the_same_run_from_a_smaller_file(tmp_path):
+    full, cfg = _run(tmp_path, "full")
+    once, cfg_once = _run(tmp_path, "once", "output.static_walls=once")
+    with sphkit.open_run(full) as a, sphkit.open_run(once) as b:
+        _same_run(a, b)
+        walls = int((a.tag.values != 0).sum())
+        n, frames = a.sizes["particle"], a.sizes["time"]
+    with netCDF4.Dataset(once) as nc:  # the walls are not in the frames
+        assert nc.variables["position"].dimensions == ("time", "moving_particle", "spatial")
+        assert nc.dimensions["static_particle"].size == walls and nc.dimensions["moving_particle"].size == n - walls
+        assert nc.variables["density"].dimensions == ("time", "particle")
+    # position and velocity (2 × 16 bytes), lost and state (2 × 1) of each wall, in all frames
+    # but the first, less the ids of the two particle axes and their headers
+    saved = full.stat().st_size - once.stat().st_size
+    assert saved >= (frames - 1) * walls * 34 - 8 * n - STATIC_LAYOUT_BYTES
+    # the estimate: each frame lacks exactly those bytes, and it still bounds the file from above
+    a, b = estimate_resources(cfg), estimate_resources(cfg_once)
+    assert b.n_wall == walls
+    assert a.frame_data_bytes - b.frame_data_bytes == walls * (16 + 16 + 1 + 1)
+    assert b.static_bytes - a.static_bytes == walls * 34 + 8 * n + STATIC_LAYOUT_BYTES
+    assert 0 <= b.run_file_bytes / once.stat().st_size - 1 < 0.1
+
+
+def test_static_walls_once_resumes_to_the_uninterrupted_run(tmp_path):
+    straight, _ = _run(tmp_path, "straight", "output.static_walls=once")
+    part = tmp_path / "part.nc"
+    sets = [*BASE, f"output.path={part}", "output.static_walls=once"]
+    Simulation(load_config(CONFIG, [*sets, "integrator.t_end=0.02"])).run(progress=False)
+    Simulation(load_config(CONFIG, sets), resume=True).run(progress=False)
+    with sphkit.open_run(straight) as a, sphkit.open_run(part) as b:
+        assert b.sizes["time"] == 6
+        _same_run(a, b)
+
+
+def _frame(n, pos):
+    return {"position": pos, "density": np.full(n, 1000.0), "state": (np.arange(n) % 3).astype(np.int8)}
+
+
+def test_the_writer_keeps_static_particles_once_and_open_run_joins_any_selection(tmp_path):
+    n, static = 9, np.array([0, 4, 5, 8])
+    rng = np.random.default_rng(1)
+    pos = rng.random((n, 2)).astype(np.float32)
+    frames = []
+    path = tmp_path / "split.nc"
+    with RunWriter(path, n, 2, {"mass": np.ones(n)}, {}, fields=("position", "density", "state"),
+                   diagnostics=("dt",), static_particles=static, static_fields=("position", "state")) as w:
+        for k in range(4):
+            pos = pos.copy()
+            pos[np.setdiff1d(np.arange(n), static)] += np.float32(0.25)
+            frames.append(pos)
+            w.write_frame(0.1 * k, _frame(n, pos), {"dt": 0.1})
+        moved = pos.copy()
+        moved[4, 1] += 1e-3
+        with pytest.raises(ValueError, match=r"field 'position': 1 static particle\(s\) changed .*ids \[4\]"):
+            w.write_frame(0.5, _frame(n, moved), {"dt": 0.1})
+        assert w.n_frames == 4  # nothing of the refused frame is written
+    expected = np.stack(frames)
+    with sphkit.open_run(path) as ds:
+        assert ds.position.dims == ("time", "particle", "spatial") and ds.position.dtype == np.float32
+        assert set(ds.sizes) == {"time", "particle", "spatial"}
+        assert np.array_equal(ds.position.values, expected)
+        for key in [(-1,), (slice(None, None, -1), [8, 1, 4]), (2, slice(1, 8, 3), 1), ([0, 3], 5)]:
+            assert np.array_equal(ds.position.values[key], expected[key]), key
+        assert np.array_equal(ds.state.values, np.tile((np.arange(n) % 3).astype(np.int8), (4, 1)))
+    # appending needs the same static particles
+    with pytest.raises(ValueError, match="written with 4 static particles"):
+        RunWriter(path, n, 2, {}, {}, fields=("position", "density", "state"), diagnostics=("dt",), append_at=4)
+    with RunWriter(path, n, 2, {}, {}, fields=("position", "density", "state"), diagnostics=("dt",), append_at=4,
+                   static_particles=static, static_fields=("position", "state")) as w:
+        with pytest.raises(ValueError, match="static particle"):
+            w.write_frame(0.4, _frame(n, moved), {"dt": 0.1})
+        w.write_frame(0.4, _frame(n, pos), {"dt": 0.1})
+    with sphkit.open_run(path) as ds:
+        assert np.array_equal(ds.position.values[-1], pos)

@@ -44,6 +44,9 @@ class FrameWindow(Section):
 
 #: the per-frame particle fields the engine writes, in order (the terms add theirs)
 ENGINE_FIELDS = ("position", "velocity", "density", "pressure", "lost", "state")
+#: the per-frame fields that cannot change for a wall particle (never moved, never retagged):
+#: ``output.static_walls: once`` writes them once for the walls
+STATIC_WALL_FIELDS = ("position", "velocity", "lost", "state")
 
 
 class Output(Section):
@@ -70,6 +73,12 @@ class Output(Section):
     compression: int = Field(0, ge=0, le=9, description="zlib level of the per-frame fields (with HDF5's byte "
                              "shuffle), 0 = none; lossless [-]")
     windows: list[FrameWindow] = Field(default_factory=list, description="time windows with denser frames")
+    static_walls: Literal["every_frame", "once"] = Field(
+        "every_frame", description="how the per-frame fields that cannot change for particles that never move "
+        "(position, velocity, lost, state of the wall particles, whose tag is neither moved nor prescribed) are "
+        "stored: every_frame = in every frame, as for the fluid; once = once per run file, so each frame holds "
+        "them for the moving particles only (a 2-D float64 wall particle saves 34 of its 50 bytes a frame); "
+        "sphkit.open_run gives back the very same arrays either way")
 
     @model_validator(mode="after")
     def _known_fields(self):

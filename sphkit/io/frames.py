@@ -7,9 +7,10 @@ from __future__ import annotations
 import numpy as np
 import yaml
 
-from sphkit.config.model import ENGINE_FIELDS
+from sphkit.config.model import ENGINE_FIELDS, STATIC_WALL_FIELDS
 from sphkit.io.netcdf import RunWriter
-from sphkit.particles import LOST
+from sphkit.particles import FLUID, INACTIVE, INLET, LOST
+from sphkit.physics.wcsph import MODE_CONTINUITY, MODE_FIXED
 
 
 class RunOutput:
@@ -21,7 +22,9 @@ class RunOutput:
     int8) and the terms' fields, or those of them ``output.fields`` names (float32 with
     ``output.precision: float32``, zlib-compressed with ``output.compression``); diagnostics
     kinetic_energy, total_mass, max_speed, n_lost, dt, density_min, density_max and the
-    terms' diagnostics (dtype of the value returned).
+    terms' diagnostics (dtype of the value returned). With ``output.static_walls: once`` the
+    fields of :data:`STATIC_WALL_FIELDS` are written once for the particles of
+    :func:`static_particles` (:mod:`sphkit.io.netcdf`, "static particles").
     Global attributes: the resolved config (YAML), each slot's kind and the scales. With
     probes, their variables on the ``probe_time`` axis (:mod:`sphkit.probing`).
     """
@@ -86,6 +89,8 @@ class RunOutput:
             overwrite=overwrite,
             append_at=append_at,
             probes=sim.probes.variables if sim.probes else None,
+            static_particles=static_particles(sim) if out.static_walls == "once" else None,
+            static_fields=tuple(f for f in STATIC_WALL_FIELDS if f in self.fields),
         )
 
     def write_frame(self, sim, st, dt: float) -> None:
@@ -112,3 +117,17 @@ class RunOutput:
 
     def close(self) -> None:
         self.writer.close()
+
+
+def static_particles(sim) -> np.ndarray:
+    """Permanent ids (ascending) of the particles of ``sim`` that never move and never change
+    tag: those whose tag's mode (``sim.tag_mode``) is fixed or continuity-evolved (walls: not
+    moved, velocity never integrated) and whose tag is none of fluid, lost, inlet and inactive
+    (a pool particle is fixed until it joins an inlet's buffer, a lost one since it left).
+    The tag is the current one, so that a resumed run finds the same particles: a wall keeps
+    its tag for the whole run."""
+    tag = sim.particles.in_id_order("tag")
+    modes = np.asarray(sim.tag_mode)[tag]
+    still = (modes == MODE_FIXED) | (modes == MODE_CONTINUITY)
+    changing = np.isin(tag, (FLUID, LOST, INLET, INACTIVE))
+    return np.flatnonzero(still & ~changing)

@@ -18,6 +18,22 @@ Layout of a run file (CF-1.8 style, all quantities in SI units)::
                  probe_time(probe_time) float64 "s", and each probe's variables
                  probe_NAME(probe_time[, spatial]) float64 with their units
 
+Static particles (``RunWriter(static_particles=..., static_fields=...)``; sphkit's runs with
+``output.static_walls: once``): the fields named in ``static_fields`` (sphkit: position,
+velocity, lost, state) of particles that never move are written once instead of every frame::
+
+    dimensions:  moving_particle = n_m, static_particle = n_s   (n_m + n_s = n)
+    coordinates: moving_particle(moving_particle)  int64 "1"  ids of the other particles, ascending
+                 static_particle(static_particle)  int64 "1"  ids of the static particles, ascending
+    per frame:   position(time, moving_particle, spatial) ... (the moving particles only)
+    static:      position_static(static_particle, spatial) ... (the first frame's values)
+
+Every frame's values of the static particles equal the first frame's bit for bit (the writer
+refuses a frame where they do not). :func:`open_run` puts the two parts together again, so that
+it returns the same dataset as for a file written without static particles: ``position(time,
+particle, spatial)`` and so on, without the ``moving_particle``/``static_particle`` axes and the
+``*_static`` variables.
+
 Each per-frame variable (field or diagnostic) takes its data type from the caller: a dtype
 declared in ``RunWriter(dtypes=...)``, else the first value written (the array's dtype for a
 field, the scalar's type for a diagnostic: Python int → int64, float → float64, a numpy scalar
@@ -58,6 +74,8 @@ from typing import Any  # noqa: E402
 import netCDF4  # noqa: E402
 import numpy as np  # noqa: E402
 import xarray as xr  # noqa: E402
+from xarray.backends import BackendArray  # noqa: E402
+from xarray.core import indexing  # noqa: E402
 
 __all__ = [
     "DEFAULT_METADATA",
@@ -165,6 +183,15 @@ class RunWriter:
         ``name -> (vector, units, long_name)`` of probe variables, written on their own
         unlimited ``probe_time`` axis by :meth:`write_probe_samples` (float64; a ``vector``
         has ``dim`` components along ``spatial``). None or empty: no probe axis.
+    static_particles:
+        Permanent ids of the particles whose ``static_fields`` never change (walls that do not
+        move): those fields are written once, with the first frame, for these particles, and
+        every frame holds them for the other particles only (module docstring). Each later
+        frame must carry the first frame's values of them bit for bit (else ValueError). None,
+        empty or every particle: the ordinary layout. When appending, they must be the ids the
+        file was written with.
+    static_fields:
+        The fields (of ``fields``) written once for ``static_particles``.
     """
 
     def __init__(
@@ -183,6 +210,8 @@ class RunWriter:
         append_at: int | None = None,
         probes: Mapping[str, tuple[bool, str, str]] | None = None,
         compression: int = 0,
+        static_particles: Sequence[int] | np.ndarray | None = None,
+        static_fields: Sequence[str] = (),
     ) -> None:
         n_particles = int(n_particles)
         dim = int(dim)
@@ -197,14 +226,23 @@ class RunWriter:
         self.diagnostics = tuple(diagnostics)
         self._metadata = {**DEFAULT_METADATA, **(metadata or {})}
         self._n_frames = 0
+        #: ``(static ids, moving ids)``, ascending, or None for the ordinary layout
+        self._split = _split_particles(static_particles, static_fields, self.fields, n_particles)
+        self.static_fields = tuple(static_fields) if self._split else ()
+        once = (*("moving_particle", "static_particle"), *(f"{f}_static" for f in self.static_fields))
         self._dtypes = _checked_declarations(self.fields, self.diagnostics, static, dtypes or {},
-                                             static_attrs or {}, tuple(probes or ()))
+                                             static_attrs or {}, tuple(probes or ()), once if self._split else ())
         self.probes = dict(probes or {})
         self.compression = int(compression)
+        #: field name -> the values of the static particles written once (read back when appending)
+        self._static_values: dict[str, np.ndarray] = {}
 
         if append_at is not None:
-            self._ds = _open_for_append(self.path, n_particles, dim, int(append_at))
+            self._ds = _open_for_append(self.path, n_particles, dim, int(append_at), self._split)
             self._n_frames = int(append_at)
+            for name in self.static_fields:
+                if f"{name}_static" in self._ds.variables:
+                    self._static_values[name] = np.ma.getdata(self._ds.variables[f"{name}_static"][...])
             return
         if self.path.exists() and not overwrite:
             raise FileExistsError(f"{self.path} exists; refusing to overwrite it (pass overwrite=True, "
@@ -212,7 +250,7 @@ class RunWriter:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._ds = netCDF4.Dataset(self.path, mode="w", format="NETCDF4")
         try:
-            _define_coordinates(self._ds, n_particles, dim)
+            _define_coordinates(self._ds, n_particles, dim, self._split)
             _define_static(self._ds, static, static_attrs or {}, self._metadata, n_particles, dim)
             if self.probes:
                 _define_probes(self._ds, self.probes)
@@ -248,9 +286,21 @@ class RunWriter:
         arrays = {name: _field_array(ds, self._dtypes, name, fields[name], n, dim) for name in self.fields}
         scalars = {name: _diagnostic_array(ds, self._dtypes, name, diagnostics[name])
                    for name in self.diagnostics}
+        once = {}
+        if self._split:
+            static_ids, moving_ids = self._split
+            for name in self.static_fields:
+                fixed = arrays[name][static_ids]
+                known = self._static_values.get(name)
+                if known is None:
+                    once[name] = fixed
+                else:
+                    _check_unchanged(name, known, fixed, static_ids)
+                arrays[name] = arrays[name][moving_ids]
         i = self._n_frames
-        _reserve_space(self.path, sum(a.nbytes for a in arrays.values()) + 8 * (len(scalars) + 1))
-        _append_frame(ds, self._metadata, i, time, arrays, scalars, self.compression)
+        _reserve_space(self.path, sum(a.nbytes for a in (*arrays.values(), *once.values())) + 8 * (len(scalars) + 1))
+        _append_frame(ds, self._metadata, i, time, arrays, scalars, self.compression, once, self.static_fields)
+        self._static_values.update(once)
         self._n_frames = i + 1
         return i
 
@@ -303,9 +353,10 @@ class RunWriter:
 # -- definition of a run file (helpers of RunWriter) -------------------------------------------
 
 
-def _open_for_append(path: Path, n: int, dim: int, frame: int):
+def _open_for_append(path: Path, n: int, dim: int, frame: int, split=None):
     """``path`` opened for appending at frame index ``frame``; ValueError unless it is a run
-    file of ``n`` particles in ``dim`` dimensions with at least ``frame`` frames."""
+    file of ``n`` particles in ``dim`` dimensions with at least ``frame`` frames, written with
+    the static particles of ``split`` (:func:`_split_particles`; None: without any)."""
     if not path.exists():
         raise FileNotFoundError(f"{path}: no run file to append to")
     ds = netCDF4.Dataset(path, mode="a")
@@ -316,8 +367,15 @@ def _open_for_append(path: Path, n: int, dim: int, frame: int):
                              f"expected {n} in {dim}-D")
         if sizes.get("time", 0) < frame:
             raise ValueError(f"{path}: {sizes.get('time', 0)} frames, cannot append at frame {frame}")
+        theirs = np.ma.getdata(ds.variables["static_particle"][...]) if "static_particle" in ds.variables else None
+        if (theirs is None) != (split is None) or (split is not None and not np.array_equal(theirs, split[0])):
+            had = "no static particles" if theirs is None else f"{theirs.size} static particles"
+            given = "no static particles" if split is None else f"{split[0].size} static particles"
+            if theirs is not None and split is not None and theirs.size == split[0].size:
+                given += " of other ids"
+            raise ValueError(f"{path}: written with {had} (fields written once), cannot append with {given}")
         for var in ds.variables.values():
-            if var.dimensions[:2] == ("time", "particle"):
+            if var.dimensions[:2] in (("time", "particle"), ("time", "moving_particle")):
                 var.set_var_chunk_cache(size=FIELD_CHUNK_CACHE, nelems=1, preemption=1.0)
     except BaseException:
         ds.close()
@@ -325,17 +383,52 @@ def _open_for_append(path: Path, n: int, dim: int, frame: int):
     return ds
 
 
+def _split_particles(static_particles, static_fields: Sequence[str], fields: tuple[str, ...],
+                     n: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(static ids, moving ids)`` (int64, ascending) of :class:`RunWriter`'s
+    ``static_particles`` among ``n`` particles, or None where the file keeps the ordinary
+    layout (no static particle, or no moving one: a netCDF dimension cannot have length 0).
+    ValueError for ids out of range or repeated, or ``static_fields`` not among ``fields``."""
+    unknown = [f for f in static_fields if f not in fields]
+    if unknown:
+        raise ValueError(f"static_fields {unknown} are not among the fields {list(fields)}")
+    if static_particles is None or not static_fields:
+        return None
+    ids = np.asarray(static_particles, dtype=np.int64).ravel()
+    if ids.size and (ids.min() < 0 or ids.max() >= n):
+        raise ValueError(f"static_particles: ids must lie in 0..{n - 1}, got {ids.min()}..{ids.max()}")
+    ids = np.unique(ids)
+    if ids.size != np.asarray(static_particles).size:
+        raise ValueError("static_particles: an id is given more than once")
+    if ids.size in (0, n):
+        return None
+    return ids, np.setdiff1d(np.arange(n, dtype=np.int64), ids, assume_unique=True)
+
+
+def _check_unchanged(name: str, known: np.ndarray, now: np.ndarray, ids: np.ndarray) -> None:
+    """ValueError unless the static particles' values of field ``name`` are ``known`` (those
+    written once) bit for bit (so −0.0 differs from 0.0: what is read back is exact)."""
+    as_bits = np.dtype(f"u{known.dtype.itemsize}")
+    same = known.view(as_bits) == now.view(as_bits)
+    if not same.all():
+        bad = ids[~same.reshape(len(ids), -1).all(axis=1)]
+        raise ValueError(f"field {name!r}: {bad.size} static particle(s) changed since the first frame "
+                         f"(ids {bad[:5].tolist()}{' …' if bad.size > 5 else ''}); a field written once "
+                         f"(static_fields) must keep its values")
+
+
 def _checked_declarations(fields: tuple[str, ...], diagnostics: tuple[str, ...], static: Mapping,
                           dtypes: Mapping[str, Any], static_attrs: Mapping,
-                          probes: tuple[str, ...] = ()) -> dict[str, np.dtype]:
+                          probes: tuple[str, ...] = (), once: tuple[str, ...] = ()) -> dict[str, np.dtype]:
     """Check the names declared to :class:`RunWriter` and return ``dtypes`` as numpy dtypes.
 
     Raises ValueError where a name is used more than once among the coordinates, ``fields``,
-    ``diagnostics``, ``static`` and ``probes`` (with their axis ``probe_time``), where
+    ``diagnostics``, ``static``, ``probes`` (with their axis ``probe_time``) and ``once`` (the
+    names a split layout adds: its two particle axes and the ``*_static`` variables), where
     ``dtypes`` names an undeclared field or diagnostic, or where ``static_attrs`` names a
     variable not in ``static``.
     """
-    names = [*_COORDS, *fields, *diagnostics, *static, *((*probes, "probe_time") if probes else ())]
+    names = [*_COORDS, *fields, *diagnostics, *static, *((*probes, "probe_time") if probes else ()), *once]
     duplicates = sorted({name for name in names if names.count(name) > 1})
     if duplicates:
         raise ValueError(f"variable names used more than once: {duplicates}")
@@ -362,19 +455,20 @@ def _create_variable(ds, metadata: Mapping[str, tuple[str, str]], name: str, dty
     return var
 
 
-def _field_dims(vector: bool, n: int, dim: int) -> tuple[tuple[str, ...], tuple[int, ...]]:
+def _field_dims(vector: bool, n: int, dim: int, particle: str = "particle") -> tuple[tuple[str, ...], tuple[int, ...]]:
     """Dimensions and chunk shape (one frame) of a per-frame field: ``(time, particle,
     spatial)`` for a ``vector`` field of ``n`` particles in ``dim`` dimensions, else
-    ``(time, particle)``."""
+    ``(time, particle)``; ``particle`` names the particle axis."""
     if vector:
-        return ("time", "particle", "spatial"), (1, n, dim)
-    return ("time", "particle"), (1, n)
+        return ("time", particle, "spatial"), (1, n, dim)
+    return ("time", particle), (1, n)
 
 
-def _define_coordinates(ds, n: int, dim: int) -> None:
+def _define_coordinates(ds, n: int, dim: int, split=None) -> None:
     """The dimensions ``time`` (unlimited), ``particle`` (``n``), ``spatial`` (``dim``) and
     their coordinate variables: time [s], particle ids 0..n−1, axis indices 0..dim−1 with
-    ``axes`` = "x y[ z]"."""
+    ``axes`` = "x y[ z]"; with ``split`` (static ids, moving ids), also the axes
+    ``static_particle`` and ``moving_particle`` with those ids."""
     ds.createDimension("time", None)
     ds.createDimension("particle", n)
     ds.createDimension("spatial", dim)
@@ -393,6 +487,14 @@ def _define_coordinates(ds, n: int, dim: int) -> None:
     spatial.long_name = "spatial axis index"
     spatial.axes = " ".join(_AXIS_LABELS[:dim])
     spatial[:] = np.arange(dim, dtype=np.int64)
+    if split is not None:
+        for axis, ids, what in (("static_particle", split[0], "whose fields marked static are written once"),
+                                ("moving_particle", split[1], "whose every field is written every frame")):
+            ds.createDimension(axis, ids.size)
+            var = ds.createVariable(axis, "i8", (axis,))
+            var.units = "1"
+            var.long_name = f"permanent id of the particles {what}"
+            var[:] = ids
 
 
 def _define_probes(ds, probes: Mapping[str, tuple[bool, str, str]]) -> None:
@@ -516,14 +618,27 @@ def _diagnostic_array(ds, declared: Mapping[str, np.dtype], name: str, value: An
 
 def _append_frame(ds, metadata: Mapping[str, tuple[str, str]], i: int, time,
                   arrays: Mapping[str, np.ndarray], scalars: Mapping[str, np.ndarray],
-                  compression: int = 0) -> None:
+                  compression: int = 0, once: Mapping[str, np.ndarray] | None = None,
+                  static_fields: tuple[str, ...] = ()) -> None:
     """Write frame ``i`` at ``time`` [s]: the checked field ``arrays`` and diagnostic
     ``scalars`` (creating their variables on the first frame, with one frame per chunk for
-    fields and ``_TIME_CHUNK`` frames for diagnostics), then the time, then sync."""
-    n, dim = ds.dimensions["particle"].size, ds.dimensions["spatial"].size
+    fields and ``_TIME_CHUNK`` frames for diagnostics), then the time, then sync. ``once``:
+    the static particles' values to write as ``NAME_static`` (first frame of a split layout);
+    the fields of ``static_fields`` then lie on the ``moving_particle`` axis."""
+    dim = ds.dimensions["spatial"].size
+    for name, arr in (once or {}).items():
+        dims = ("static_particle", "spatial") if arr.ndim == 2 else ("static_particle",)
+        units, long_name = metadata.get(name, ("1", name))
+        var = ds.variables.get(name + "_static")  # there already if a first try of this frame failed
+        if var is None:
+            var = _create_variable(ds, {name + "_static": (units, f"{long_name} of the static particles (constant "
+                                                                  f"in time, written once)")},
+                                   name + "_static", arr.dtype, dims, compression=compression)
+        var[:] = arr
     for name, arr in arrays.items():
         if name not in ds.variables:
-            dims, chunks = _field_dims(arr.ndim == 2, n, dim)
+            dims, chunks = _field_dims(arr.ndim == 2, arr.shape[0], dim,
+                                       "moving_particle" if name in static_fields else "particle")
             _create_variable(ds, metadata, name, arr.dtype, dims, chunks, compression).set_var_chunk_cache(
                 size=FIELD_CHUNK_CACHE, nelems=1, preemption=1.0)
         ds.variables[name][i] = arr
@@ -598,6 +713,84 @@ def _label_spatial(ds: xr.Dataset) -> xr.Dataset:
     return ds.assign_coords(spatial=("spatial", axes, attrs))
 
 
+class _JoinedField(BackendArray):
+    """A field of a split layout (module docstring) read as ``(time, particle[, spatial])``:
+    each read takes the moving particles' values from the file, lazily, and the static
+    particles' from the values written once (``static``, in memory), broadcast over time."""
+
+    def __init__(self, moving: xr.Variable, static: np.ndarray, is_static: np.ndarray, rank: np.ndarray):
+        self._moving = moving
+        self._static = static
+        self._is_static = is_static  # per particle id: written once
+        self._rank = rank  # per particle id: its index along moving_particle or static_particle
+        self.shape = (moving.shape[0], is_static.size, *moving.shape[2:])
+        self.dtype = moving.dtype
+
+    def __getitem__(self, key):
+        return indexing.explicit_indexing_adapter(key, self.shape, indexing.IndexingSupport.OUTER, self._read)
+
+    def _read(self, key: tuple) -> np.ndarray:
+        """The values at the outer index ``key`` (per axis an int, a slice or an int array)."""
+        key = tuple(key) + (slice(None),) * (len(self.shape) - len(key))
+        dropped = tuple(isinstance(k, (int, np.integer)) for k in key)
+        key = tuple(slice(int(k) % n, int(k) % n + 1) if d else k for k, n, d in zip(key, self.shape, dropped))
+        lengths = [len(range(*k.indices(n))) if isinstance(k, slice) else len(k) for k, n in zip(key, self.shape)]
+        ids = np.arange(self.shape[1])[key[1]]
+        fixed = self._is_static[ids]
+        out = np.empty(lengths, dtype=self.dtype)
+        moving = self._rank[ids[~fixed]]
+        if moving.size:
+            step = _as_slice(moving)
+            out[:, ~fixed] = self._moving[(key[0], step, *key[2:])].values
+        if fixed.any():
+            values = self._static[self._rank[ids[fixed]]]
+            if len(key) > 2:
+                values = values[:, key[2]]
+            out[:, fixed] = values
+        return out[tuple(0 if d else slice(None) for d in dropped)]
+
+
+def _as_slice(index: np.ndarray):
+    """``index`` (ints) as a slice where it is a run of consecutive ascending ones: one
+    contiguous read of the file instead of a gather."""
+    if index[-1] - index[0] + 1 == index.size and np.all(np.diff(index) == 1):
+        return slice(int(index[0]), int(index[-1]) + 1)
+    return index
+
+
+def _join_static(ds: xr.Dataset) -> xr.Dataset:
+    """``ds`` of a split layout (module docstring) as the ordinary layout: each field on
+    ``moving_particle`` with its ``NAME_static`` put together on ``particle`` (lazily, see
+    :class:`_JoinedField`; the static values, one frame's worth of the static particles, are
+    held in memory), the two axes and the ``*_static`` variables dropped."""
+    if "moving_particle" not in ds.sizes:
+        return ds
+    n = ds.sizes["particle"]
+    static_ids = ds["static_particle"].values
+    is_static = np.zeros(n, dtype=bool)
+    is_static[static_ids] = True
+    rank = np.empty(n, dtype=np.int64)
+    rank[static_ids] = np.arange(static_ids.size)
+    rank[~is_static] = np.arange(n - static_ids.size)
+    joined = {}
+    for name, var in ds.data_vars.items():
+        if "moving_particle" not in var.dims:
+            continue
+        moving = var.variable
+        data = _JoinedField(moving, ds[f"{name}_static"].values, is_static, rank)
+        # as xarray's own backend wraps its arrays (copy on write, cached once loaded)
+        wrapped = indexing.MemoryCachedArray(indexing.CopyOnWriteArray(indexing.LazilyIndexedArray(data)))
+        encoding = {k: v for k, v in moving.encoding.items()
+                    if k not in ("chunksizes", "original_shape", "preferred_chunks")}
+        dims = tuple("particle" if d == "moving_particle" else d for d in moving.dims)
+        joined[name] = xr.Variable(dims, wrapped, attrs=moving.attrs, encoding=encoding)
+    drop = [f"{name}_static" for name in joined] + ["moving_particle", "static_particle"]
+    out = ds.drop_vars(drop).assign(joined)
+    # the variables in the order of an ordinary file: the coordinates, then as written
+    order = [name for name in ds.data_vars if name not in drop]
+    return out[order]
+
+
 def open_run(path: str | os.PathLike) -> xr.Dataset:
     """Open a run file as a lazily loaded :class:`xarray.Dataset`.
 
@@ -609,7 +802,7 @@ def open_run(path: str | os.PathLike) -> xr.Dataset:
     use it as a context manager) when done.
     """
     raw = xr.open_dataset(path, engine="netcdf4", decode_timedelta=False)
-    ds = raw
+    ds = _join_static(raw)
     if "time" in ds.sizes and ds.sizes["time"]:
         t = ds["time"].values
         complete = np.isfinite(t) & (np.abs(t) < _NETCDF_DEFAULT_FILL_F8)

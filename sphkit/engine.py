@@ -111,6 +111,18 @@ class Stats:
     n_fluid: int
 
 
+def _with_defaults(saved: dict) -> dict:
+    """A checkpoint's config dump validated again, so that keys added to the config since it
+    was written read as their defaults rather than as differences; the dump as it is if it
+    no longer validates (its differences then name what changed)."""
+    from sphkit.config.loading import ConfigError, validate_config
+
+    try:
+        return validate_config(saved).model_dump(mode="json")
+    except ConfigError:
+        return saved
+
+
 class Simulation:
     """One run of one config. ``run()`` steps to ``integrator.t_end`` writing frames."""
 
@@ -143,14 +155,15 @@ class Simulation:
         self.plan = build_plan(config)
         self.scales = self.plan.scales
         t0 = _time.perf_counter()
-        self.passes = self.plan.compile()
-        self.particles = initial_particles(self.plan)
         s = self.scales
         geo = self.plan.geometry
+        # before compiling: a periodic box the cells cannot tile is refused at once
+        self.grid = CellGrid.covering(geo.domain_lo, geo.domain_hi, s.support_radius, skin=NEIGHBOUR_SKIN,
+                                      sub=X_SLABS_3D if s.dim == 3 else 1, periods=s.periodic)
+        self.passes = self.plan.compile()
+        self.particles = initial_particles(self.plan)
         self.n_fluid = int(geo.fluid.shape[1])
         self.n_total = self.particles.n
-        self.grid = CellGrid.covering(geo.domain_lo, geo.domain_hi, s.support_radius, skin=NEIGHBOUR_SKIN,
-                                      sub=X_SLABS_3D if s.dim == 3 else 1)
         self.cells = CellList(self.grid, self.n_total)
         self._reuse_limit = 0.5 * self.grid.slack(s.support_radius)
         self._moved_since_build = math.inf
@@ -210,6 +223,9 @@ class Simulation:
         self._post = [(getattr(self.passes, x.func), x.args) for x in ps.extra_passes if x.phase == "post_rates"]
         self._periodic = [(getattr(self.passes, x.func), x.args, x.every) for x in ps.extra_passes
                           if x.phase == "filters"]
+        self._filter_displacement = {x.func: x.displacement for x in ps.extra_passes if x.phase == "filters"}
+        #: set by after_step when its filters rebuilt the cell list: the next evaluation may keep it
+        self._built_after_step = False
         # the build of an evaluation need not reorder what the rates pass overwrites unread
         self._rewritten_after_build = unread_before_rates(ps.extra_passes)
 
@@ -281,6 +297,9 @@ class Simulation:
         then kept, without a rebuild or reordering, while the total since the last build is
         below half the cell slack (:meth:`CellGrid.slack`); None = always rebuild.
         """
+        if moved is None and self._built_after_step:
+            moved = 0.0  # the filters' build, and _moved_since_build holds their displacement
+        self._built_after_step = False
         if moved is not None and self._moved_since_build + moved < self._reuse_limit:
             self._moved_since_build += moved
         else:
@@ -301,6 +320,17 @@ class Simulation:
             self.update_pressure()
             for func, names in due:
                 self._call(func, names)
+            # the next evaluation keeps this build while the particles stay within the slack
+            self._moved_since_build = sum(self._displacement(self._filter_displacement[f.__name__]) for f, _ in due)
+            self._built_after_step = True
+
+    def _displacement(self, spec: float | str) -> float:
+        """How far [m] a filters pass moved any particle: its bound, or the largest length
+        of the displacement vectors in the particle array it names."""
+        if isinstance(spec, str):
+            d = getattr(self.particles, spec)
+            return float(np.sqrt((d * d).sum(axis=0).max())) if d.size else 0.0
+        return float(spec)
 
     def stats(self) -> Stats:
         pa = self.particles
@@ -358,7 +388,7 @@ class Simulation:
         if frames < header["frames"]:
             raise CheckpointError(f"{run_file} has {frames} complete frames, its checkpoint was written after "
                                   f"{header['frames']}: they do not belong together")
-        diff = config_differences(header["config"], self.config.model_dump(mode="json"))
+        diff = config_differences(_with_defaults(header["config"]), self.config.model_dump(mode="json"))
         if diff:
             raise CheckpointError(f"the checkpoint of {run_file} was written for another config; it differs in "
                                   f"{len(diff)} key(s):\n  " + "\n  ".join(diff))
@@ -390,7 +420,8 @@ class Simulation:
         header = {"config": self.config.model_dump(mode="json"), "t": self.t, "step": self.step_count,
                   "evaluations": self.evaluations, "lost_total": self.lost_total,
                   "neighbour_builds": self.neighbour_builds, "frames": n_frames, "next_out": next_out, "dt": dt,
-                  "objects": objects, "threads": numba.get_num_threads(), "n_particles": self.n_total}
+                  "objects": objects, "threads": numba.get_num_threads(), "n_particles": self.n_total,
+                  "built_after_step": self._built_after_step, "moved_since_build": self._moved_since_build}
         return arrays, header
 
     def _restore(self, arrays: dict, header: dict) -> None:
@@ -428,6 +459,11 @@ class Simulation:
         self.lost_total = int(header["lost_total"])
         self.neighbour_builds = int(header["neighbour_builds"])
         self._moved_since_build = math.inf
+        if header.get("built_after_step"):
+            # the step after the checkpoint keeps the filters' cell list, as it would have
+            self.cells.restore(self.particles)
+            self._moved_since_build = float(header["moved_since_build"])
+            self._built_after_step = True
 
     def write_checkpoint(self, n_frames: int, next_out: float, dt: float) -> Path:
         """Write the pending probe samples, then the checkpoint of the run file (atomically;
@@ -588,12 +624,17 @@ class Simulation:
                     integ.step(self, dt)
                     self.t += dt
                     self.step_count += 1
+                    if "step_dt" in self.params:
+                        self.params["step_dt"] = dt
                     self.after_step()
                     try:
                         for source in self.sources.values():
                             source.after_step(self)
                     except RuntimeError as exc:
                         reason = str(exc)
+                    if self.sources:
+                        # sources activate and retag particles after the filters' build
+                        self._built_after_step = False
                     for monitor in self.monitors.values():
                         monitor.after_step(self)
                     st = self.stats()

@@ -20,6 +20,11 @@ counts including the ghost layers:
 * 3-D: ``((cz + 1)·ncy + cy + 1)·ncx + cx + 1``
 
 and LOST / INACTIVE particles get the sentinel key ``ncells`` (= ncx·ncy·ncz, ncz = 1 in 2-D).
+
+Periodic axes (``CellGrid.periods``): the period L is a whole number (≥ 3) of cells, the
+particles are wrapped back into [lo, lo + L) at every build (:func:`wrap_periodic`), and the
+passes take the cells beyond a periodic edge from the other end, with nearest-image distances
+(:func:`sphkit.physics.wcsph.candidates`). The ghost layers of a periodic axis stay empty.
 """
 
 from __future__ import annotations
@@ -54,22 +59,43 @@ class CellGrid:
     ncy: int
     ncz: int = 1  # 1 in 2-D; nz + 2 in 3-D
     sub: int = 1  # x slabs per cell (3-D only); a slab is cell_size / sub wide
+    #: period [m] of every axis, 0 where the axis is not periodic; () = no periodic axis
+    periods: tuple[float, ...] = ()
 
     @classmethod
-    def covering(cls, lo, hi, support_radius: float, skin: float = 0.0, sub: int = 1) -> "CellGrid":
+    def covering(cls, lo, hi, support_radius: float, skin: float = 0.0, sub: int = 1,
+                 periods: tuple[float, ...] = ()) -> "CellGrid":
         """The grid of cells ≥ ``support_radius`` × (1 + ``skin``) × (1 + ``ROUNDING_MARGIN``)
         [m] covering the box ``lo``–``hi`` [m] (2- or 3-tuples; the dimension is len(lo)),
-        each split into ``sub`` slabs along x (3-D only)."""
+        each split into ``sub`` slabs along x (3-D only).
+
+        ``periods``: the period [m] of every axis, 0 where it is not periodic. A periodic
+        axis must span exactly its period (hi − lo = L) and be a whole number of at least 3
+        cells: the cell side is then the largest ≥ the minimum that divides every period."""
         d = len(lo)
         if d not in (2, 3) or len(hi) != d:
             raise ValueError(f"CellGrid.covering: lo {tuple(lo)} and hi {tuple(hi)} must both be 2- or 3-tuples")
         if sub < 1 or (sub > 1 and d != 3):
             raise ValueError(f"CellGrid.covering: sub = {sub}; allowed: 1, or an integer ≥ 1 in 3-D")
         side = support_radius * (1.0 + skin) * (1.0 + ROUNDING_MARGIN)
-        n = [max(1, int(math.ceil((hi[a] - lo[a]) / side))) for a in range(d)]
-        size = max(*((hi[a] - lo[a]) / n[a] for a in range(d)), side)
+        periods = tuple(float(p) for p in periods)
+        if periods and (len(periods) != d or not any(p > 0.0 for p in periods)):
+            raise ValueError(f"CellGrid.covering: periods {list(periods)}; allowed: {d} values ≥ 0, at least one > 0")
+        periodic = [a for a in range(len(periods)) if periods[a] > 0.0]
+        for a in periodic:
+            if abs((hi[a] - lo[a]) - periods[a]) > 1e-9 * periods[a]:
+                raise ValueError(f"CellGrid.covering: axis {a} is periodic with period {periods[a]:g} m but the "
+                                 f"box spans {hi[a] - lo[a]:g} m; allowed: hi − lo = the period")
+        size = side
+        if periodic:
+            size = _periodic_cell_size([periods[a] for a in periodic], side)
+        n = [max(1, int(math.ceil((hi[a] - lo[a]) / size))) for a in range(d)]
+        if not periodic:
+            size = max(*((hi[a] - lo[a]) / n[a] for a in range(d)), side)
+        for a in periodic:
+            n[a] = int(round(periods[a] / size))
         ncz = n[2] + 2 if d == 3 else 1
-        return cls(tuple(float(v) for v in lo), float(size), n[0] * sub + 2, n[1] + 2, ncz, sub)
+        return cls(tuple(float(v) for v in lo), float(size), n[0] * sub + 2, n[1] + 2, ncz, sub, periods)
 
     @property
     def slab(self) -> float:
@@ -106,6 +132,43 @@ class CellGrid:
         counts = (self.ncx, self.ncy, self.ncz)
         sizes = (self.slab, self.cell_size, self.cell_size)
         return tuple(self.lo[a] + (counts[a] - 2) * sizes[a] for a in range(self.dim))
+
+
+def _periodic_cell_size(periods: list[float], side: float) -> float:
+    """The largest cell side ≥ ``side`` [m] that divides every period [m] into a whole
+    number (≥ 3) of cells; ValueError if there is none."""
+    first = periods[0]
+    for count in range(int(first / side), 2, -1):
+        size = first / count
+        if all(abs(p / size - round(p / size)) < 1e-9 * (p / size) and round(p / size) >= 3 for p in periods):
+            return size
+    raise ValueError(f"periods {periods} m: no cell side ≥ {side:.6g} m (the kernel support with its skin) "
+                     "divides every period into 3 or more whole cells; allowed: periods of at least 3 supports "
+                     "that are whole multiples of a common cell side")
+
+
+@njit(parallel=True, **JIT)
+def wrap_periodic(pos, pos0, axis, lo, period):
+    """Move every particle whose coordinate ``axis`` lies outside [lo, lo + period) [m] back
+    into it by a whole number of periods; ``pos0`` (the integrator's start-of-step positions,
+    empty to skip) moves with it, so that updates from it keep the wrap. NaN stays NaN.
+    Returns the number of particles moved."""
+    n = pos.shape[1]
+    hi = lo + period
+    moved = 0
+    for i in prange(n):
+        x = pos[axis, i]
+        if x >= lo and x < hi or x != x:
+            continue
+        wrapped = x - period * math.floor((x - lo) / period)
+        if wrapped >= hi or wrapped < lo:  # rounding at the edge
+            wrapped = lo
+        shift = x - wrapped
+        pos[axis, i] = wrapped
+        if pos0.shape[1] == n:
+            pos0[axis, i] -= shift
+        moved += 1
+    return moved
 
 
 @njit(parallel=True, **JIT)
@@ -218,7 +281,14 @@ class CellList:
         of particles newly marked lost.
         """
         g = self.grid
-        hi = g.hi
+        hi = list(g.hi)
+        if g.periods:
+            pos0 = particles.pos0 if "pos0" in particles else np.empty((g.dim, 0))
+            for axis, period in enumerate(g.periods):
+                if period > 0.0:
+                    wrap_periodic(particles.pos, pos0, axis, g.lo[axis], period)
+                    # the interior is [lo, lo + L): the cells' n·size may round below lo + L
+                    hi[axis] = max(hi[axis], g.lo[axis] + period)
         if g.dim == 2:
             lost = assign_cells(particles.pos, particles.tag, g.lo[0], g.lo[1], hi[0], hi[1],
                                 1.0 / g.cell_size, g.ncx, g.ncy, self.keys)
@@ -232,6 +302,30 @@ class CellList:
             particles.cell[:] = self.keys
         particles.permute(self.perm, skip)
         return lost
+
+    def restore(self, particles) -> None:
+        """The cell starts of the build whose keys ``particles.cell`` holds (the particles in
+        that build's order, as a checkpoint keeps them), without sorting them again."""
+        if not sorted_starts(particles.cell, self.grid.ncells, self.cell_start, particles.tag, self.fluid_start):
+            raise ValueError("CellList.restore: the particles are not in the order of their cell keys")
+
+
+@njit(**JIT)
+def sorted_starts(keys, nkeys, starts, tag, fluid_starts):
+    """``starts`` and ``fluid_starts`` (as :func:`counting_sort` makes them) of keys that are
+    already sorted; False (and nothing meaningful written) if they are not."""
+    starts[:] = 0
+    fluid_starts[:] = 0
+    n = keys.shape[0]
+    for i in range(n):
+        if i > 0 and keys[i] < keys[i - 1]:
+            return False
+        starts[keys[i] + 1] += 1
+        fluid_starts[keys[i] + 1] += 1 if tag[i] == FLUID else 0
+    for k in range(nkeys + 1):
+        starts[k + 1] += starts[k]
+        fluid_starts[k + 1] += fluid_starts[k]
+    return True
 
 
 @njit(**JIT)

@@ -36,6 +36,7 @@ BUILTIN_PLUGINS = (
     "sphkit.physics.correctors",
     "sphkit.physics.filters",
     "sphkit.physics.diffusion",
+    "sphkit.physics.shifting",
     "sphkit.physics.boundaries",
     "sphkit.physics.integrators",
     "sphkit.physics.cases",

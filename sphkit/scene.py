@@ -237,11 +237,14 @@ def assemble(case, instances: list[WallInstance], support: float, dx: float, tab
                              f"upstream of the gate) reaches outside the domain {tuple(lo)}–{tuple(hi)}; "
                              "widen case.domain_lo / domain_hi")
     n = fluid.shape[1] + wall_pos.shape[1]
+    velocity_field = case.initial_velocity(fluid)
+    if velocity_field is not None:
+        fluid_vel = [np.asarray(velocity_field, dtype=np.float64)]
     return CaseGeometry(
         fluid, wall_pos, np.concatenate(wall_tags) if wall_tags else np.zeros(0, np.int8),
         tuple(lo), tuple(hi), case.hydrostatic_depth(fluid), case.hydrostatic_depth(wall_pos),
-        fluid_velocity=np.hstack(fluid_vel) if any(b.velocity is not None for b in bodies if b.role == "fluid")
-        else None,
+        fluid_velocity=np.hstack(fluid_vel) if velocity_field is not None or any(
+            b.velocity is not None for b in bodies if b.role == "fluid") else None,
         body=np.concatenate(fluid_body + wall_body) if n else np.zeros(0, np.int16),
         body_names=tuple(names),
         volume=np.concatenate([np.full(fluid.shape[1], dx ** dim), *wall_volume]))

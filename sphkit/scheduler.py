@@ -39,6 +39,9 @@ class Scales:
     #: density filters (volume and density of a neighbour) take a wall particle; −∞ = its own
     #: density; ρ0 where a boundary model's wall densities carry a dry-start offset
     wall_volume_floor: float = -math.inf
+    #: period [m] of every axis, 0 where the axis is not periodic; () = no periodic axis
+    #: (the case's ``periods``; the passes' candidate loops wrap around the periodic axes)
+    periodic: tuple[float, ...] = ()
     #: the scene's tags (:class:`~sphkit.particles.TagTable`)
     tags: object = field(default=None, compare=False, repr=False)
 
@@ -131,9 +134,14 @@ def build_plan(config) -> Plan:
         c0=c0, gravity=g, nu=nu, wall_layers=layers, depth=case.reference_depth(),
         dt0=integ.time_step(h, c0, 0.0, math.hypot(*g), nu), tags=table,
         wall_volume_floor=max((w.model.wall_volume_floor_of(eos.rho0) for w in instances), default=-math.inf),
+        periodic=tuple(float(p) for p in case.periods()),
     )
     geometry = assemble(case, instances, support, dx, table, t_end=integ.t_end, kernel=kernel)
     sources = [b for b in case.bodies() if b.role == "source"]
+    if sources and scales.periodic:
+        raise ValueError(f"bodies: sources {[b.label() for b in sources]} (inlets) and the periodic axes of this "
+                         f"scene (periods {list(scales.periodic)} m) do not combine; allowed: inlets in a scene "
+                         "without periodic axes")
     if sources and dim != 2:
         raise ValueError(f"bodies: sources {[b.label() for b in sources]} (inlets) are 2-D only; this scene is {dim}-D")
     terms = []
@@ -151,7 +159,7 @@ def build_plan(config) -> Plan:
         for t in comps[slot].wcsph_terms(scales):
             t.component = f"{slot}={comps[slot].kind}"
             terms.append(t)
-    pass_source = generate(comps, dim, terms, tags=table)
+    pass_source = generate(comps, dim, terms, tags=table, periodic=scales.periodic)
     cells = "27" if dim == 3 else "9"
     stages = [("neighbours", "neighbours",
                f"cell list (cells ≥ {support:g} m, {cells} per search) by counting sort; particles reordered by cell")]
@@ -258,6 +266,9 @@ def initial_particles(plan: Plan):
         vel[:, :nf] = geo.fluid_velocity
     g = math.hypot(*s.gravity)
     p = s.rho0 * g * np.concatenate([geo.fluid_depth, geo.wall_depth])
+    start = plan.components["case"].initial_pressure(geo.fluid, s.rho0)
+    if start is not None:
+        p[:nf] = start
     rho = eos.density(p, s.c0).astype(np.float64)
     rho[nf:] -= s.rho0 * _dry_start_offsets(plan)
     pa.add("rho", rho)

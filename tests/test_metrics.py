@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from sphkit.analysis.metrics import (front_position, hydrostatic_errors, interp_reference,
-                                     particles_inside_walls, particles_over_walls)
+from sphkit.analysis.metrics import (decay_rate, front_position, hydrostatic_errors, interp_reference,
+                                     particles_inside_walls, particles_over_walls, taylor_green_velocity_error)
 from sphkit.particles import DUMMY, FLUID
 
 
@@ -229,3 +229,29 @@ def test_hydrostatic_errors_of_a_lattice_with_a_known_perturbation():
     assert f["L1_interior"] == pytest.approx(e["L1_interior"], rel=1e-9)
     assert f["Linf_below_surface"] == pytest.approx(0.03, rel=1e-9)
     assert f["surface_drift"] == pytest.approx(-0.001, rel=1e-9)
+
+
+def test_decay_rate_fits_the_exponent_and_skips_bad_samples():
+    t = np.linspace(0.0, 2.0, 9)
+    e = 3.0 * np.exp(-1.25 * t)
+    assert decay_rate(t, e) == pytest.approx(-1.25, rel=1e-12)
+    e_bad = e.copy()
+    e_bad[[2, 5]] = [np.nan, 0.0]
+    assert decay_rate(t, e_bad) == pytest.approx(-1.25, rel=1e-12)
+    assert np.isnan(decay_rate(t[:1], e[:1]))
+
+
+def test_taylor_green_velocity_error_against_the_exact_field():
+    from sphkit.physics.cases import TaylorGreen2D
+
+    case = TaylorGreen2D(dx=0.1)
+    nu, t = 0.01, 0.5
+    g = (np.arange(10) + 0.5) * 0.1
+    x = np.stack(np.meshgrid(g, g, indexing="ij")).reshape(2, -1)
+    exact = case.exact_velocity(x, t, nu)
+    amplitude = np.exp(case.decay_rate(nu) * t)
+    # frame 0: the exact field; frame 1: the exact field plus a uniform 0.03·amplitude along x
+    vel = np.stack([exact.T, (exact + [[0.03 * amplitude], [0.0]]).T])
+    ds = _run_ds(np.stack([x.T, x.T]), np.full(100, FLUID), velocity=vel).assign_coords(time=[t, t])
+    assert taylor_green_velocity_error(ds, 0, case, nu) < 1e-14
+    assert taylor_green_velocity_error(ds, 1, case, nu) == pytest.approx(0.03, rel=1e-12)

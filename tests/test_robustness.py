@@ -6,6 +6,7 @@ between two runs is bit for bit (same thread count: one thread everywhere here).
 
 from __future__ import annotations
 
+import json
 import os
 import random
 import re
@@ -406,3 +407,20 @@ def test_a_run_started_with_sigint_ignored_keeps_ignoring_it(tmp_path):
         assert see.seen is signal.SIG_IGN and signal.getsignal(signal.SIGINT) is signal.SIG_IGN
     finally:
         signal.signal(signal.SIGINT, before)
+
+
+def test_a_checkpoint_from_before_a_new_config_key_still_matches_its_config():
+    """A key added to the config since the checkpoint was written reads as its default: the
+    run resumes; a key set to another value than the default is still a difference."""
+    from sphkit.config import load_config
+    from sphkit.engine import _with_defaults
+    from sphkit.io.checkpoint import config_differences
+
+    root = Path(__file__).resolve().parents[1]
+    current = load_config(root / "configs" / "dam_break.yaml").model_dump(mode="json")
+    old = json.loads(json.dumps(current))
+    del old["shifting"], old["output"]["static_walls"]
+    assert config_differences(old, current)  # compared as written, the new keys differ
+    assert config_differences(_with_defaults(old), current) == []
+    assert config_differences(_with_defaults(old), load_config(
+        root / "configs" / "dam_break.yaml", ["shifting.kind=fickian"]).model_dump(mode="json"))

@@ -220,6 +220,34 @@ class JetImpact(Metric):
                                                  "largest fluid pressure within 1.5 dx of the face / (ρ0 c0 U)")})
 
 
+class TaylorGreen(Metric):
+    """Decay of the Taylor–Green vortex (:class:`~sphkit.physics.cases.TaylorGreen2D`) against
+    the exact solution for the viscosity component's ν: the relative error of the kinetic
+    energy's decay rate, fitted over the frames (:func:`sphkit.analysis.metrics.decay_rate`,
+    exact 2b = −16π²ν/L²), and the RMS velocity error over U e^{bt} at the last frame
+    (:func:`sphkit.analysis.metrics.taylor_green_velocity_error`). Series: the kinetic energy
+    over its exact value and the velocity error, per frame."""
+
+    kind: Literal["taylor_green"] = "taylor_green"
+
+    def compute(self, ds, config):
+        from sphkit.analysis.metrics import decay_rate, taylor_green_velocity_error
+
+        case, nu = config.case, float(getattr(config.viscosity, "nu", 0.0))
+        t, ke = ds.time.values, ds.kinetic_energy.values
+        exact_rate = 2.0 * case.decay_rate(nu)
+        l2 = np.array([taylor_green_velocity_error(ds, k, case, nu) for k in range(t.size)])
+        return MetricValues(
+            scalars={
+                "decay_rate_error": Scalar(abs(decay_rate(t, ke) / exact_rate - 1.0) if exact_rate else math.nan,
+                                           "1", "|fitted / exact kinetic-energy decay rate − 1|", error=True),
+                "velocity_L2": Scalar(float(l2[-1]), "1", "RMS |v − v_exact| / (U e^{bt}), last frame", error=True),
+            },
+            series={"kinetic_energy_ratio": Series(ke / (ke[0] * np.exp(exact_rate * t)), "1",
+                                                   "kinetic energy / exact"),
+                    "velocity_L2": Series(l2, "1", "RMS |v − v_exact| / (U e^{bt})")})
+
+
 class CavityFilling(Metric):
     """Filling of a cavity body: the time its fill fraction (diagnostic ``fill_fraction_BODY``)
     first reaches ``target`` (linear between frames; nan if never), the final fill fraction
@@ -275,7 +303,7 @@ class MassBalance(Metric):
             series={"mass_imbalance": Series(imbalance, "1", "|M − M0 − inflow| / (M0 + inflow at the end)")})
 
 
-METRICS = (DamBreakFront, DamBreakHeight, HydrostaticPressure, JetImpact, CavityFilling, MassBalance)
+METRICS = (DamBreakFront, DamBreakHeight, HydrostaticPressure, JetImpact, TaylorGreen, CavityFilling, MassBalance)
 
 
 @hookimpl

@@ -111,3 +111,27 @@ def particles_over_walls(ds, frame: int, tank_width: float, tank_height: float) 
     pos = _fluid_positions_2d(ds, frame)
     beside = (pos[:, 0] < 0) | (pos[:, 0] > tank_width)
     return int(np.sum(beside & (pos[:, 1] >= tank_height)))
+
+
+def decay_rate(time: np.ndarray, energy: np.ndarray) -> float:
+    """The least-squares exponential rate λ [s-1] of ``energy`` ≈ E0 e^{λt} over the samples
+    at ``time`` [s] (a straight line through ln E); nan with fewer than two positive finite
+    samples."""
+    t, e = np.asarray(time, float), np.asarray(energy, float)
+    ok = np.isfinite(t) & np.isfinite(e) & (e > 0)
+    if ok.sum() < 2:
+        return math.nan
+    return float(np.polyfit(t[ok], np.log(e[ok]), 1)[0])
+
+
+def taylor_green_velocity_error(ds, frame: int, case, nu: float) -> float:
+    """RMS over fluid particles of |v − v_exact(x, t)| at ``frame`` of a run of the
+    :class:`~sphkit.physics.cases.TaylorGreen2D` ``case`` with kinematic viscosity ``nu``
+    [m² s-1], over the exact amplitude U e^{bt} [-]."""
+    fl = _fluid(ds)
+    t = float(ds.time.values[frame])
+    x = ds.position.values[frame][fl].T
+    v = ds.velocity.values[frame][fl].T
+    exact = case.exact_velocity(x, t, nu)
+    amplitude = case.speed * math.exp(case.decay_rate(nu) * t)
+    return float(np.sqrt(((v - exact) ** 2).sum(axis=0).mean()) / amplitude)

@@ -20,6 +20,7 @@ SLOTS: dict[str, str | None] = {
     "corrector": "none",
     "density_filter": "none",
     "diffusion": "none",
+    "shifting": "none",
     "boundary": "dummy",
     "eos": "tait",
     "viscosity": "artificial",
@@ -171,10 +172,15 @@ def _check_inlet_buffers(scene, support: float) -> None:
 
 
 def _check_probes(config) -> None:
-    """Each probe's coordinates fit the scene's dimension, and their names are distinct."""
+    """Each probe's coordinates fit the scene's dimension, and their names are distinct; a
+    scene with periodic axes takes no probes (their interpolation does not wrap)."""
     probes = getattr(config, "probes", ())
     if not probes:
         return
+    if config.case.periods():
+        raise InvalidValue(("probes",), NO_VALUE, f"case {config.case.kind!r} has periodic axes (periods "
+                           f"{list(config.case.periods())} m), across which probes do not interpolate; allowed: "
+                           "no probes in a periodic scene")
     dim = config.case.dim
     seen = {}
     for i, probe in enumerate(probes):

@@ -110,7 +110,7 @@ m_j = 0.0 if wall_row else m_j
 
 
 def _wall_pass(i_filter: str, pressure: str, gravity: bool, ghost_velocity: bool, clamp: bool,
-               dim: int):
+               dim: int, periodic: tuple[float, ...] = ()):
     """A ``wall_fields`` pass over wall particles (``i_filter``) summing their fluid neighbours.
 
     ``pressure``: "" (leave p, ρ alone), "shepard" (p_w = Σ p_f W / Σ W) or, with ``gravity``,
@@ -151,7 +151,7 @@ def _wall_pass(i_filter: str, pressure: str, gravity: bool, ghost_velocity: bool
              + "else:\n" + "".join(f"    {s}\n" for s in none))
     args = tuple(args)
     return neighbour_pass(WALL_PASS, args, "\n".join(setup), pair_src, final, i_filter=i_filter,
-                          dim=dim), args
+                          dim=dim, periodic=periodic), args
 
 
 def _no_slip_code() -> str:
@@ -341,7 +341,7 @@ class Dummy(Boundary):
         no_slip = self.velocity == "no_slip"
         terms = []
         if adami or no_slip:
-            terms.append(_dummy_wall_fields_term(adami, no_slip, self.clamp, scales.dim))
+            terms.append(_dummy_wall_fields_term(adami, no_slip, self.clamp, scales.dim, scales.periodic))
         if not adami:
             terms.append(_dummy_continuity_term(self.clamp and self.clamp_at == "pressure"))
         return terms
@@ -354,15 +354,16 @@ class Dummy(Boundary):
         return dummy_layers(self.n_layers(support_radius, dx), dx, DUMMY)
 
 
-def _dummy_wall_fields_term(adami: bool, no_slip: bool, clamp: bool, dim: int):
+def _dummy_wall_fields_term(adami: bool, no_slip: bool, clamp: bool, dim: int, periodic: tuple[float, ...] = ()):
     """Term of :class:`Dummy` walls with a ``wall_fields`` pass over DUMMY particles: Adami's
     wall pressure and density (``adami``; p_w ≥ 0 with ``clamp``, else p_w ≥ p(ρ0/2)) and/or
     the no-slip ghost velocity ``wall_vel`` in the viscous term (``no_slip``), Adami, Hu &
-    Adams (2012) JCP 231:7057; ``dim`` the dimension of the pass."""
+    Adams (2012) JCP 231:7057; ``dim`` the dimension of the pass, ``periodic`` the periods
+    [m] of its axes (0: not periodic)."""
     from sphkit.physics.wcsph import PassSpec, Term
 
     src, args = _wall_pass("tag[i] == DUMMY", "adami" if adami else "", gravity=adami,
-                           ghost_velocity=no_slip, clamp=clamp, dim=dim)
+                           ghost_velocity=no_slip, clamp=clamp, dim=dim, periodic=periodic)
     what = []
     if adami:
         what.append("p_w = [Σ_f p_f W + g·Σ_f ρ_f x_wf W]/Σ_f W, ρ_w = EOS⁻¹(p_w) "
@@ -570,7 +571,7 @@ class CoupledDynamic(Boundary):
             code={"fluid_pair_pre": _repulsive_pair("cdsbt_force", "cdp")},
             branch_free=True,
             pair_near_tags=("REPULSIVE",),
-            passes=(_cdsbt_wall_fields_pass(interp, self.clamp, scales.dim),),
+            passes=(_cdsbt_wall_fields_pass(interp, self.clamp, scales.dim, scales.periodic),),
             continuity_tags=() if interp else ("DUMMY",),
         )] + ([_dummy_continuity_term(True, name="coupled_dynamic_dry_start")] if self.dry_start else [])
 
@@ -585,14 +586,16 @@ class CoupledDynamic(Boundary):
         return [face, *dummy_layers(self.n_dummy_layers(support_radius, dx), dx, DUMMY)]
 
 
-def _cdsbt_wall_fields_pass(interpolate: bool, clamp: bool, dim: int):
+def _cdsbt_wall_fields_pass(interpolate: bool, clamp: bool, dim: int, periodic: tuple[float, ...] = ()):
     """The ``wall_fields`` pass of :class:`CoupledDynamic`: p = Σ_f p_f W/Σ_f W (Shepard
     interpolation of the fluid pressure), ρ = EOS⁻¹(p), for the repulsive face row and, with
-    ``interpolate``, the dummies too; p ≥ 0 with ``clamp``; ``dim`` the dimension of the pass."""
+    ``interpolate``, the dummies too; p ≥ 0 with ``clamp``; ``dim`` the dimension of the pass,
+    ``periodic`` the periods [m] of its axes (0: not periodic)."""
     from sphkit.physics.wcsph import PassSpec
 
     i_filter = "tag[i] == REPULSIVE or tag[i] == DUMMY" if interpolate else "tag[i] == REPULSIVE"
-    src, args = _wall_pass(i_filter, "shepard", gravity=False, ghost_velocity=False, clamp=clamp, dim=dim)
+    src, args = _wall_pass(i_filter, "shepard", gravity=False, ghost_velocity=False, clamp=clamp, dim=dim,
+                           periodic=periodic)
     who = "repulsive row and dummies" if interpolate else "repulsive row"
     return PassSpec("wall fields", WALL_PASS, src, args, "wall_fields",
                     f"CDSBT {who}: p = Σ_f p_f W/Σ_f W, ρ = EOS⁻¹(p)" + (", p ≥ 0" if clamp else ""))

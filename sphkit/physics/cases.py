@@ -98,6 +98,24 @@ class Case(Component):
         ``margin`` [m] is the depth of the wall layers behind the faces plus one dx."""
         raise NotImplementedError
 
+    def initial_velocity(self, pos: np.ndarray) -> np.ndarray | None:
+        """Initial velocity (d, n) [m s-1] of fluid particles at ``pos`` (d, n) [m], for cases
+        whose flow starts from a velocity field; None (the default) = the fluid bodies' own
+        uniform velocities."""
+        return None
+
+    def initial_pressure(self, pos: np.ndarray, rho0: float) -> np.ndarray | None:
+        """Initial pressure (n,) [Pa] of fluid particles at ``pos`` (d, n) [m] for a fluid of
+        reference density ``rho0`` [kg m-3], in place of the hydrostatic start; None (the
+        default) = hydrostatic (:meth:`hydrostatic_depth`)."""
+        return None
+
+    def periods(self) -> tuple[float, ...]:
+        """The period [m] of every axis, 0 where the axis is not periodic; () (the default)
+        = no periodic axis. Along a periodic axis the domain box spans exactly the period and
+        a particle leaving it re-enters at the other end."""
+        return ()
+
     def metrics(self) -> list[dict]:
         """The metric components (``{kind: ...}``, slot ``metric``,
         :mod:`sphkit.analysis.case_metrics`) that compare a run of this case with its
@@ -197,8 +215,83 @@ class HydrostaticTank2D(Case):
     def domain(self, margin):
         return (-margin, -margin), (self.tank[0] + margin, 2.0 * self.tank[1])
 
+class TaylorGreen2D(Case):
+    """The Taylor–Green vortex in the periodic square [0, L)² (Taylor & Green 1937; the set-up of
+    PySPH's ``taylor_green.py`` and Adami, Hu & Adams 2013 JCP 241:292 §4.2): no walls, no
+    gravity, both axes periodic, started from the exact solution
+
+        u = −U e^{bt} cos(2πx/L) sin(2πy/L),  v = U e^{bt} sin(2πx/L) cos(2πy/L),
+        p = −ρ0 U² e^{2bt}/4 · (cos 4πx/L + cos 4πy/L),  b = −8π²ν/L²,
+
+    at t = 0 on the lattice (i + ½)dx. ν is the viscosity component's (``laminar``); with L = 1 m,
+    U = 1 m/s and ν = 0.01 m² s-1 the Reynolds number UL/ν is 100 and b = −0.7896 s-1. The
+    kinetic energy decays as e^{2bt} (:meth:`decay_rate`). ``reference_depth`` is L.
+    """
+
+    kind: Literal["taylor_green_2d"] = "taylor_green_2d"
+    gravity: float = Field(0.0, ge=0, le=0, description="gravitational acceleration [m s-2]; 0: the vortex "
+                           "has no gravity")
+    length: float = Field(1.0, gt=0, description="side L of the periodic square, one period of the vortex [m]")
+    speed: float = Field(1.0, gt=0, le=1e4, description="velocity amplitude U at t = 0 [m s-1]")
+
+    @model_validator(mode="after")
+    def _lattice_tiles_the_period(self):
+        cells = self.length / self.dx
+        if abs(cells - round(cells)) > 1e-9 * cells or round(cells) < 8:
+            raise InvalidValue("dx", self.dx, f"dx = {self.dx:g} m does not divide length = {self.length:g} m into "
+                               f"a whole number (≥ 8) of particles ({cells:.6g}), so the lattice would not tile "
+                               f"the period; allowed: dx = length / N, N ≥ 8 (e.g. {self.length / max(8, round(cells)):g})")
+        return self
+
+    def expected_speed(self):
+        return float(self.speed)
+
+    def reference_depth(self):
+        return float(self.length)
+
+    def bodies(self):
+        from sphkit.physics.bodies import FluidBlock
+
+        return [FluidBlock(name="fluid", lo=(0.0, 0.0), size=(self.length, self.length))]
+
+    def domain(self, margin):
+        return (0.0, 0.0), (float(self.length), float(self.length))
+
+    def periods(self):
+        return (float(self.length), float(self.length))
+
+    def decay_rate(self, nu: float) -> float:
+        """b = −8π²ν/L² [s-1]: the velocity decays as e^{bt}, the kinetic energy as e^{2bt};
+        ``nu`` [m² s-1] the kinematic viscosity."""
+        return -8.0 * math.pi ** 2 * nu / self.length ** 2
+
+    def exact_velocity(self, pos: np.ndarray, t: float, nu: float) -> np.ndarray:
+        """The exact velocity (2, n) [m s-1] at positions ``pos`` (2, n) [m] and time ``t``
+        [s] for kinematic viscosity ``nu`` [m² s-1]."""
+        k = 2.0 * math.pi / self.length
+        a = self.speed * math.exp(self.decay_rate(nu) * t)
+        x, y = pos[0], pos[1]
+        return np.stack([-a * np.cos(k * x) * np.sin(k * y), a * np.sin(k * x) * np.cos(k * y)])
+
+    def exact_pressure(self, pos: np.ndarray, t: float, nu: float, rho0: float) -> np.ndarray:
+        """The exact pressure (n,) [Pa] (mean 0 over the period) at ``pos`` (2, n) [m]."""
+        k = 4.0 * math.pi / self.length
+        a2 = (self.speed * math.exp(self.decay_rate(nu) * t)) ** 2
+        return -0.25 * rho0 * a2 * (np.cos(k * pos[0]) + np.cos(k * pos[1]))
+
+    def initial_velocity(self, pos):
+        return self.exact_velocity(pos, 0.0, 0.0)
+
+    def initial_pressure(self, pos, rho0):
+        return self.exact_pressure(pos, 0.0, 0.0, rho0)
+
+    def metrics(self):
+        return [{"kind": "taylor_green"}]
+
+
 @hookimpl
 def sphkit_add_components(registry):
+    registry.add(TaylorGreen2D)
     registry.add(DamBreak2D)
     registry.add(HydrostaticTank2D)
     registry.add(JetImpact2D)

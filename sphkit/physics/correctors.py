@@ -158,7 +158,7 @@ class KGC(Corrector):
                 "fluid_grad": _grad_code(self.apply_to),
             },
             branch_free=True,  # L_i ∇W is linear in ∇W: zero where the raw gradient is
-            passes=(_kgc_pass_spec(self.min_det, excluded, dim),),
+            passes=(_kgc_pass_spec(self.min_det, excluded, dim, scales.periodic),),
             diagnostics={"kgc_fallback_count": (
                 "1", "number of fluid particles where KGC fell back to the raw kernel gradient "
                 "(at the last rate evaluation)", _fallback_count)},
@@ -181,10 +181,11 @@ def _grad_code(apply_to: str) -> str:
             "momentum": f"gradc[k] = gradW[k]\ngradm[k] = {_L_GRAD}\n"}[apply_to]
 
 
-def _kgc_pass_spec(min_det: float, excluded_tags: tuple[str, ...], dim: int):
+def _kgc_pass_spec(min_det: float, excluded_tags: tuple[str, ...], dim: int, periodic: tuple[float, ...] = ()):
     """The :class:`~sphkit.physics.wcsph.PassSpec` of ``kgc_pass`` (phase ``corrections``):
     L_i for every fluid particle, L = I where det M_i ≤ ``min_det`` [-] × the lattice value;
-    ``excluded_tags`` are left out of M_i; ``dim`` the dimension of the pass."""
+    ``excluded_tags`` are left out of M_i; ``dim`` the dimension of the pass, ``periodic``
+    the periods [m] of its axes (0: not periodic)."""
     from sphkit.physics.wcsph import PassSpec, grid_args
 
     pass_args = ("pos", "rho", "mass", "tag", *grid_args(dim), "kp", "kgc_p", "kgc_vol", "kgc_L",
@@ -192,7 +193,7 @@ def _kgc_pass_spec(min_det: float, excluded_tags: tuple[str, ...], dim: int):
     return PassSpec(
         name="kgc",
         func="kgc_pass",
-        source=_kgc_pass_source(pass_args, excluded_tags, dim),
+        source=_kgc_pass_source(pass_args, excluded_tags, dim, periodic),
         args=pass_args,
         phase="corrections",
         description=("fluid: KGC matrix L_i = (Σ_j V_j ∇W_ij ⊗ x_ji)⁻¹ (Bonet & Lok 1999); "
@@ -200,7 +201,8 @@ def _kgc_pass_spec(min_det: float, excluded_tags: tuple[str, ...], dim: int):
     )
 
 
-def _kgc_pass_source(args: tuple[str, ...], excluded_tags: tuple[str, ...], dim: int) -> str:
+def _kgc_pass_source(args: tuple[str, ...], excluded_tags: tuple[str, ...], dim: int,
+                     periodic: tuple[float, ...] = ()) -> str:
     """Source of ``kgc_pass``: the lattice reference det (serial, once per call), the volumes
     V_j = m_j/ρ_j (0 for ``excluded_tags``; for wall particles ρ_j at least the scene's
     ``wall_volume_floor``; a division per particle instead of one per pair),
@@ -224,7 +226,7 @@ def _kgc_pass_source(args: tuple[str, ...], excluded_tags: tuple[str, ...], dim:
                + textwrap.indent(adjugate("km", "kadj", dim) + "inv = 1.0 / det\n" + set_l + "kgc_fallback[i] = 0\n", "    ")
                + "else:\n" + textwrap.indent(set_i + "kgc_fallback[i] = 1\n", "    "))
     inner = neighbour_pass("kgc_matrix_pass", inner_args, i_setup, pair, i_final,
-                           i_filter="tag[i] == FLUID", branch_free=True, dim=dim)
+                           i_filter="tag[i] == FLUID", branch_free=True, dim=dim, periodic=periodic)
     serial_flags = JIT_FLAGS.replace("parallel=True, ", "")
     lattice_loops = "".join(f"{'    ' * a}for a{a} in range(-nl, nl + 1):\n" for a in range(dim))
     ind = "    " * dim

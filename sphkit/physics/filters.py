@@ -119,7 +119,7 @@ class PeriodicDensityFilter(DensityFilter):
         args = _args(scales.dim) + tuple(params)
         i_setup, pair, i_final = self.pass_code(scales.dim)
         source = neighbour_pass(self.func_name, args, i_setup, self._pair(pair), i_final,
-                                i_filter="tag[i] == FLUID", dim=scales.dim) + _COPY_BACK
+                                i_filter="tag[i] == FLUID", dim=scales.dim, periodic=scales.periodic) + _COPY_BACK
         spec = PassSpec(name=f"{self.kind} filter", func=self.func_name, source=source, args=args,
                         phase="filters", every=int(self.every), description=self.pass_description())
         # no Term.description: that text would be listed under the rates pass

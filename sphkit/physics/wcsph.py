@@ -94,7 +94,8 @@ PHASE_MEANING = {
     "rates": "Dρ/Dt and dv/dt",
     "post_rates": "passes that read the rates",
     "integrate": "the integrator's updates (called by the integrator component)",
-    "filters": "periodic passes after every N-th step, on a fresh neighbour build",
+    "filters": "periodic passes after every N-th step, on a fresh neighbour build (a pass argument "
+               "'step_dt' reads the step just taken [s])",
 }
 
 
@@ -127,7 +128,10 @@ class PassSpec:
     ``every``-th step; ``integrate`` passes are called by their integrator. ``source`` is
     written in the vector notation (:func:`sphkit.codegen.expand_vectors`). What a pass reads
     and writes is found from its source (arrays among ``args`` that it loads / assigns), so
-    that :func:`check_phase_order` can check the order.
+    that :func:`check_phase_order` can check the order. ``displacement``: for a ``filters``
+    pass, how far it moves particles: a bound [m] (0: it moves none) or the name of the
+    (d, n) particle array of the displacements it applied, so that the cell list built for
+    the filters serves the next evaluation while the total stays within the cell slack.
     """
 
     name: str
@@ -137,6 +141,7 @@ class PassSpec:
     phase: str
     description: str
     every: int = 1
+    displacement: float | str = 0.0
 
 
 @dataclass
@@ -214,41 +219,128 @@ def cell_of_i(dim: int) -> str:
     return "ncxy = ncx * ncy\ncz = c // ncxy\ncxy = c - cz * ncxy\ncy = cxy // ncx\ncx = cxy - cy * ncx\n"
 
 
-def candidates(body: str, dim: int, distances: bool = True, radius: str = "kp[1]") -> str:
+def candidates(body: str, dim: int, distances: bool = True, radius: str = "kp[1]",
+               periodic: tuple[float, ...] = ()) -> str:
     """Source, at indentation 0, of the loop over the candidates j of particle i with
-    ``body`` inside; with ``distances`` it first sets x_ij[k] (x_i − x_j) and r2.
+    ``body`` inside; with ``distances`` it first sets x_ij[k] (x_i − x_j, the nearest image
+    on ``periodic`` axes: :func:`separation`) and r2.
 
     2-D: the 3 rows of 3 contiguous cells around i's cell. 3-D: of the 9 rows of cells
     around i's cell, those whose (y, z) cross-section comes within R = ``radius`` + half the
     cell slack of (y_i, z_i), and in each only the x slabs within √(R² − e²) of x_i, e being
     that distance (see :mod:`sphkit.neighbors`). R covers a pair that is within ``radius``
-    now and whose j has moved up to half the slack since the build.
+    now and whose j has moved up to half the slack since the build. ``periodic``: the period
+    [m] of every axis, 0 where the axis is not periodic (empty: none is); rows and cells
+    beyond a periodic edge are those at the other end (:func:`row_ranges`).
     """
-    inner = "x_ij[k] = x_i[k] - pos[k, j]\nr2 = dot(x_ij, x_ij)\n" if distances else ""
+    inner = separation(periodic) + "r2 = dot(x_ij, x_ij)\n" if distances else ""
     inner += textwrap.dedent(body).strip("\n")
-    return row_ranges(dim, f"for j in {J_RANGE}:\n" + textwrap.indent(inner, "    ") + "\n", radius)
+    return row_ranges(dim, f"for j in {J_RANGE}:\n" + textwrap.indent(inner, "    ") + "\n", radius, periodic)
 
 
-def row_ranges(dim: int, code: str, radius: str = "kp[1]") -> str:
+#: the comment that every candidate loop generated for a periodic scene carries: a pass that
+#: reads cell_start without it was written for a non-periodic grid (``generate`` refuses it)
+PERIODIC_MARK = "# candidate rows wrap around the periodic axes"
+
+
+def separation(periodic: tuple[float, ...] = ()) -> str:
+    """Source setting x_ij[k] = x_i[k] − pos[k, j], on each periodic axis a (period L_a =
+    ``periodic[a]`` > 0 [m]) the nearest image x_ij − L_a·round(x_ij / L_a): particles are
+    wrapped into the period at every neighbour build and move less than the cell slack in
+    between, so |x_ij| < L_a/2 picks the image within the support (L_a ≥ 3 cells)."""
+    code = "x_ij[k] = x_i[k] - pos[k, j]\n"
+    for axis, period in enumerate(periodic):
+        if period > 0.0:
+            code += f"x_ij[{axis}] -= {float(period)!r} * np.floor(x_ij[{axis}] * {1.0 / period!r} + 0.5)\n"
+    return code
+
+
+def _wrap(var: str, count: str) -> str:
+    """Source putting the interior cell index ``var`` back into 1 … ``count`` after a step of
+    ±1 beyond an edge (the ghost layers of a periodic axis are empty)."""
+    return f"if {var} < 1:\n    {var} += {count}\nelif {var} > {count}:\n    {var} -= {count}\n"
+
+
+def _x_segments(row_start: str, a: str, b: str, code: str) -> str:
+    """Source running ``code`` for the one or two key ranges ``ja``…``jb`` of the interior x
+    cells (slabs) ``a``…``b`` (unwrapped indices, within one period) of a row starting at key
+    ``row_start`` whose x axis is periodic: the part inside 1 … ncx − 2 and the part beyond an
+    edge, wrapped to the other end."""
+    return (f"for seg in range(2):\n"
+            f"    if seg == 0:\n"
+            f"        ja = {row_start} + max({a}, 1)\n"
+            f"        jb = {row_start} + min({b}, ncx - 2)\n"
+            f"    elif {a} < 1:\n"
+            f"        ja = {row_start} + {a} + ncx - 2\n"
+            f"        jb = {row_start} + ncx - 2\n"
+            f"    elif {b} > ncx - 2:\n"
+            f"        ja = {row_start} + 1\n"
+            f"        jb = {row_start} + {b} - (ncx - 2)\n"
+            f"    else:\n"
+            f"        continue\n" + textwrap.indent(code, "    "))
+
+
+def _is_periodic(periodic: tuple[float, ...], axis: int) -> bool:
+    return axis < len(periodic) and periodic[axis] > 0.0
+
+
+def row_ranges(dim: int, code: str, radius: str = "kp[1]", periodic: tuple[float, ...] = ()) -> str:
     """Source, at indentation 0, of ``code`` run for every row of candidate cells of particle
-    i (see :func:`candidates`), with the row's first and last cell keys in ``ja``, ``jb``."""
+    i (see :func:`candidates`), with the row's first and last cell keys in ``ja``, ``jb``. On
+    ``periodic`` axes (periods [m], 0 = not periodic) the rows and cells beyond an edge are
+    those at the other end: a row of x cells crossing a periodic x edge is run as two key
+    ranges (:func:`_x_segments`)."""
+    if not any(p > 0.0 for p in periodic):
+        if dim == 2:
+            return ("for row in range(-1, 2):\n    base = (cy + row) * ncx + cx\n    ja = base - 1\n    jb = base + 1\n"
+                    + textwrap.indent(code, "    "))
+        return (f"win = ({radius} + cell_grid[5]) * (1.0 + 1e-9)\nwin2 = win * win\n"
+                "for layer in range(-1, 2):\n"
+                "    zl = cell_grid[2] + (cz - 1 + layer) * cell_grid[3]\n"
+                "    ez = max(zl - x_i[2], x_i[2] - zl - cell_grid[3], 0.0)\n"
+                "    for row in range(-1, 2):\n"
+                "        yl = cell_grid[1] + (cy - 1 + row) * cell_grid[3]\n"
+                "        ey = max(yl - x_i[1], x_i[1] - yl - cell_grid[3], 0.0)\n"
+                "        w2 = win2 - ey * ey - ez * ez\n"
+                "        if w2 > 0.0:\n"
+                "            w = sqrt(w2)\n"
+                "            row_start = ((cz + layer) * ncy + cy + row) * ncx\n"
+                "            ja = row_start + max(int((x_i[0] - w - cell_grid[0]) * cell_grid[4]) + 1, 0)\n"
+                "            jb = row_start + min(int((x_i[0] + w - cell_grid[0]) * cell_grid[4]) + 1, ncx - 1)\n"
+                + textwrap.indent(code, "            "))
+    px, py = _is_periodic(periodic, 0), _is_periodic(periodic, 1)
     if dim == 2:
-        return ("for row in range(-1, 2):\n    base = (cy + row) * ncx + cx\n    ja = base - 1\n    jb = base + 1\n"
-                + textwrap.indent(code, "    "))
-    return (f"win = ({radius} + cell_grid[5]) * (1.0 + 1e-9)\nwin2 = win * win\n"
-            "for layer in range(-1, 2):\n"
-            "    zl = cell_grid[2] + (cz - 1 + layer) * cell_grid[3]\n"
-            "    ez = max(zl - x_i[2], x_i[2] - zl - cell_grid[3], 0.0)\n"
-            "    for row in range(-1, 2):\n"
-            "        yl = cell_grid[1] + (cy - 1 + row) * cell_grid[3]\n"
-            "        ey = max(yl - x_i[1], x_i[1] - yl - cell_grid[3], 0.0)\n"
-            "        w2 = win2 - ey * ey - ez * ez\n"
-            "        if w2 > 0.0:\n"
-            "            w = sqrt(w2)\n"
-            "            row_start = ((cz + layer) * ncy + cy + row) * ncx\n"
-            "            ja = row_start + max(int((x_i[0] - w - cell_grid[0]) * cell_grid[4]) + 1, 0)\n"
-            "            jb = row_start + min(int((x_i[0] + w - cell_grid[0]) * cell_grid[4]) + 1, ncx - 1)\n"
-            + textwrap.indent(code, "            "))
+        # a 2-D pass has no ncy argument: the key count is ncx·ncy
+        rows = "ry = cy + row\n" + (_wrap("ry", "(cell_start.shape[0] - 2) // ncx - 2") if py else "")
+        if px:
+            rows += _x_segments("ry * ncx", "cx - 1", "cx + 1", code)
+        else:
+            rows += "base = ry * ncx + cx\nja = base - 1\njb = base + 1\n" + code
+        return f"{PERIODIC_MARK}\nfor row in range(-1, 2):\n" + textwrap.indent(rows, "    ")
+    pz = _is_periodic(periodic, 2)
+    # the distances e to a row's (y, z) cross-section are those of its image beyond the edge,
+    # which the unwrapped index gives; only the keys are wrapped
+    if px:
+        # floor, not truncation: a window may begin below the first interior slab
+        xs = ("sa = int(np.floor((x_i[0] - w - cell_grid[0]) * cell_grid[4])) + 1\n"
+              "sb = int(np.floor((x_i[0] + w - cell_grid[0]) * cell_grid[4])) + 1\n"
+              + _x_segments("row_start", "sa", "sb", code))
+    else:
+        xs = ("ja = row_start + max(int((x_i[0] - w - cell_grid[0]) * cell_grid[4]) + 1, 0)\n"
+              "jb = row_start + min(int((x_i[0] + w - cell_grid[0]) * cell_grid[4]) + 1, ncx - 1)\n" + code)
+    row = ("yl = cell_grid[1] + (cy - 1 + row) * cell_grid[3]\n"
+           "ey = max(yl - x_i[1], x_i[1] - yl - cell_grid[3], 0.0)\n"
+           "w2 = win2 - ey * ey - ez * ez\n"
+           "if w2 > 0.0:\n"
+           "    w = sqrt(w2)\n"
+           "    ry = cy + row\n" + textwrap.indent(_wrap("ry", "ncy - 2") if py else "", "    ")
+           + "    row_start = (rz * ncy + ry) * ncx\n" + textwrap.indent(xs, "    "))
+    layer = ("zl = cell_grid[2] + (cz - 1 + layer) * cell_grid[3]\n"
+             "ez = max(zl - x_i[2], x_i[2] - zl - cell_grid[3], 0.0)\n"
+             "rz = cz + layer\n" + (_wrap("rz", "(cell_start.shape[0] - 2) // (ncx * ncy) - 2") if pz else "")
+             + "for row in range(-1, 2):\n" + textwrap.indent(row, "    "))
+    return (f"{PERIODIC_MARK}\nwin = ({radius} + cell_grid[5]) * (1.0 + 1e-9)\nwin2 = win * win\n"
+            "for layer in range(-1, 2):\n" + textwrap.indent(layer, "    "))
 
 
 def grid_args(dim: int) -> tuple[str, ...]:
@@ -258,7 +350,7 @@ def grid_args(dim: int) -> tuple[str, ...]:
 
 def neighbour_pass(func: str, args: tuple[str, ...], i_setup: str, pair: str, i_final: str,
                    i_filter: str = "True", radius: str = "kp[1]", branch_free: bool = False,
-                   dim: int = 2) -> str:
+                   dim: int = 2, periodic: tuple[float, ...] = ()) -> str:
     """Source (vector notation) of a gather-form ``prange`` pass over particles i and their
     neighbours j.
 
@@ -267,7 +359,8 @@ def neighbour_pass(func: str, args: tuple[str, ...], i_setup: str, pair: str, i_
     skipped. ``args`` must include pos and :func:`grid_args` and whatever ``radius`` uses.
     With ``branch_free`` there is no distance test: ``pair`` runs for every candidate of the
     3^d cells, the self pair (r = 0) included, and must itself add zero beyond the support
-    (e.g. through ``kernel_fq``).
+    (e.g. through ``kernel_fq``). ``periodic``: the scene's periods [m] per axis, 0 where
+    an axis is not periodic (:func:`candidates`; ``Scales.periodic``).
     """
     missing = [a for a in ("pos", *grid_args(dim)) if a not in args]
     if missing:
@@ -279,7 +372,7 @@ def neighbour_pass(func: str, args: tuple[str, ...], i_setup: str, pair: str, i_
                  f"            continue\n"
                  f"        x_i[k] = pos[k, i]\n"
                  f"{_indent(i_setup, 8)}{_indent(cell_of_i(dim), 8)}"
-                 f"{_indent(candidates(body, dim, radius=radius), 8)}{_indent(i_final, 8)}")
+                 f"{_indent(candidates(body, dim, radius=radius, periodic=periodic), 8)}{_indent(i_final, 8)}")
     return f'''
 @njit({JIT_FLAGS})
 def {func}({", ".join(args)}):
@@ -293,7 +386,8 @@ def _code_at(terms: list[Term], point: str, spaces: int) -> str:
     return "".join(_indent(textwrap.dedent(t.code[point]).strip("\n"), spaces) for t in terms if point in t.code)
 
 
-def _fluid_loop(terms: list[Term], spaces: int, dim: int, with_i_code: bool = True) -> str:
+def _fluid_loop(terms: list[Term], spaces: int, dim: int, with_i_code: bool = True,
+                periodic: tuple[float, ...] = ()) -> str:
     """The neighbour loop of a fluid particle i in the rates pass, with the terms' code at
     the insertion points; branch-free when every term with pair code allows it."""
     branch_free = all(t.branch_free for t in terms if any(pt in t.code for pt in PAIR_POINTS))
@@ -315,7 +409,7 @@ def _fluid_loop(terms: list[Term], spaces: int, dim: int, with_i_code: bool = Tr
         + _code_at(terms, "fluid_momentum", 0)
         + "acc_i[k] -= m_j * pij * gradm[k]"
     )
-    out = _indent(candidates(pair_test + "\n" + textwrap.indent(body, "    "), dim), spaces)
+    out = _indent(candidates(pair_test + "\n" + textwrap.indent(body, "    "), dim, periodic=periodic), spaces)
     if with_i_code:
         out = _code_at(terms, "fluid_i", spaces) + out + _code_at(terms, "fluid_final", spaces)
     return out
@@ -391,40 +485,61 @@ def kernel_fq(q):
 '''
 
 
-def _fluid_source(terms: list[Term], dim: int) -> str:
+def _fluid_source(terms: list[Term], dim: int, periodic: tuple[float, ...] = ()) -> str:
     """The code of a fluid particle i in the rates pass (indentation 12). Where terms act
     only on neighbours of some tags (``pair_near_tags``), their pair code runs in a second
     copy of the loop, taken only by particles with such a candidate."""
     near_tags = [w for t in terms for w in t.pair_near_tags]
     near_tags = [w for i, w in enumerate(near_tags) if w not in near_tags[:i]]
     if not near_tags:
-        return _fluid_loop(terms, 12, dim)
+        return _fluid_loop(terms, 12, dim, periodic=periodic)
     far_terms = [t if not t.pair_near_tags else
                  Term(t.name, code={k: v for k, v in t.code.items() if k not in PAIR_POINTS})
                  for t in terms]
     near_test = " or ".join(f"tag[j] == {w}" for w in near_tags)
     loops = (
-        _indent("n_near = 0\n" + candidates(f"n_near += 1 if ({near_test}) else 0", dim, distances=False)
+        _indent("n_near = 0\n" + candidates(f"n_near += 1 if ({near_test}) else 0", dim, distances=False,
+                                             periodic=periodic)
                 + "if n_near > 0:", 12)
-        + _fluid_loop(terms, 16, dim, with_i_code=False)
+        + _fluid_loop(terms, 16, dim, with_i_code=False, periodic=periodic)
         + _indent("else:", 12)
-        + _fluid_loop(far_terms, 16, dim, with_i_code=False))
+        + _fluid_loop(far_terms, 16, dim, with_i_code=False, periodic=periodic))
     return _code_at(terms, "fluid_i", 12) + loops + _code_at(terms, "fluid_final", 12)
 
 
-def _fluid_count(dim: int) -> str:
+def _fluid_count(dim: int, periodic: tuple[float, ...] = ()) -> str:
     """Source setting ``n_fluid``, the fluid particles in the 3^d cells around i's cell
-    (whole rows, no narrowing), from the prefix counts ``fluid_start`` (two loads per row)."""
+    (whole rows, no narrowing), from the prefix counts ``fluid_start`` (two loads per row);
+    on ``periodic`` axes the cells beyond an edge are those at the other end."""
+    if not any(p > 0.0 for p in periodic):
+        if dim == 2:
+            row = "n_fluid += fluid_start[base + 2] - fluid_start[base - 1]"
+            return f"n_fluid = 0\nfor row in range(-1, 2):\n    base = (cy + row) * ncx + cx\n    {row}\n"
+        row = ("n_fluid += fluid_start[row_start + min(cx + slabs, ncx - 1) + 1]"
+               " - fluid_start[row_start + max(cx - slabs, 0)]")
+        return ("n_fluid = 0\nslabs = int(cell_grid[6])\nfor layer in range(-1, 2):\n    for row in range(-1, 2):\n"
+                f"        row_start = ((cz + layer) * ncy + cy + row) * ncx\n        {row}\n")
+    px, py = _is_periodic(periodic, 0), _is_periodic(periodic, 1)
+    count = "n_fluid += fluid_start[jb + 1] - fluid_start[ja]\n"
+    reach = "1" if dim == 2 else "slabs"
+    if px:
+        xs = _x_segments("row_start", f"cx - {reach}", f"cx + {reach}", count)
+    else:
+        xs = (f"ja = row_start + max(cx - {reach}, 0)\njb = row_start + min(cx + {reach}, ncx - 1)\n" + count)
+    ny = "(cell_start.shape[0] - 2) // ncx - 2" if dim == 2 else "ncy - 2"
+    rows = "ry = cy + row\n" + (_wrap("ry", ny) if py else "")
     if dim == 2:
-        row = "n_fluid += fluid_start[base + 2] - fluid_start[base - 1]"
-        return f"n_fluid = 0\nfor row in range(-1, 2):\n    base = (cy + row) * ncx + cx\n    {row}\n"
-    row = ("n_fluid += fluid_start[row_start + min(cx + slabs, ncx - 1) + 1]"
-           " - fluid_start[row_start + max(cx - slabs, 0)]")
-    return ("n_fluid = 0\nslabs = int(cell_grid[6])\nfor layer in range(-1, 2):\n    for row in range(-1, 2):\n"
-            f"        row_start = ((cz + layer) * ncy + cy + row) * ncx\n        {row}\n")
+        return ("n_fluid = 0\nfor row in range(-1, 2):\n"
+                + textwrap.indent(rows + "row_start = ry * ncx\n" + xs, "    "))
+    layer = ("rz = cz + layer\n"
+             + (_wrap("rz", "(cell_start.shape[0] - 2) // (ncx * ncy) - 2") if _is_periodic(periodic, 2) else "")
+             + "for row in range(-1, 2):\n"
+             + textwrap.indent(rows + "row_start = (rz * ncy + ry) * ncx\n" + xs, "    "))
+    return "n_fluid = 0\nslabs = int(cell_grid[6])\nfor layer in range(-1, 2):\n" + textwrap.indent(layer, "    ")
 
 
-def _wall_source(wall_tags: list[str], dim: int, skip_dry_rows: bool = True) -> str:
+def _wall_source(wall_tags: list[str], dim: int, skip_dry_rows: bool = True,
+                 periodic: tuple[float, ...] = ()) -> str:
     """The ``elif`` branch of the rates pass for continuity-evolved wall particles: Dρ/Dt from
     fluid neighbours only; '' if no tag is continuity-evolved. A wall particle with no FLUID
     particle in its 3^d cells is skipped; with ``skip_dry_rows`` so is each row of cells
@@ -437,16 +552,15 @@ def _wall_source(wall_tags: list[str], dim: int, skip_dry_rows: bool = True) -> 
     row_test = "if fluid_start[jb + 1] - fluid_start[ja] > 0:" if skip_dry_rows else "if True:"
     wall_pair = row_ranges(dim, f"""{row_test}
     for j in {J_RANGE}:
-        x_ij[k] = x_i[k] - pos[k, j]
-        r2 = dot(x_ij, x_ij)
+{textwrap.indent(separation(periodic), "        ")}        r2 = dot(x_ij, x_ij)
         mf = mass[j] if tag[j] == FLUID else 0.0
         f = mf * dw_norm * inv_h * kernel_fq(sqrt(r2) * inv_h)
         drho_i += f * sum((v_i[m] - vel[m, j]) * x_ij[m] for m in dims)
-""")
+""", periodic=periodic)
     return f'''        elif tag_mode[tag_i] == {MODE_CONTINUITY}:
             # continuity-evolved wall particle: continuity from fluid neighbours only; most
             # wall particles have no fluid in the cells around them, which the per-cell counts tell
-{_indent(_fluid_count(dim), 12)}            if n_fluid > 0:
+{_indent(_fluid_count(dim, periodic), 12)}            if n_fluid > 0:
 {_indent(wall_pair, 16)}'''
 
 
@@ -472,11 +586,15 @@ def _stages(eos, terms: list[Term], order: list[PassSpec], wall_tags: list[str])
     return stages
 
 
-def generate(components: dict, dim: int, terms: list[Term], tags=None) -> PassSource:
+def generate(components: dict, dim: int, terms: list[Term], tags=None,
+             periodic: tuple[float, ...] = ()) -> PassSource:
     """Source of ``pressure_pass``, ``rates_pass`` and the terms' passes for these components.
 
     ``tags``: the scene's :class:`~sphkit.particles.TagTable` (tags beyond the built-in ones
-    become module constants). The terms' snippets are first checked against the vocabulary
+    become module constants). ``periodic``: the period [m] of every axis, 0 where it is not
+    periodic (empty: none is); the candidate loops then wrap around those axes
+    (:func:`candidates`), and a term's pass that loops over cells without that wrap is
+    refused. The terms' snippets are first checked against the vocabulary
     (:func:`sphkit.physics.vocabulary.check_terms`); then the whole module is written in the
     vector notation and expanded for ``dim`` (:func:`sphkit.codegen.expand_vectors`).
 
@@ -515,6 +633,12 @@ def generate(components: dict, dim: int, terms: list[Term], tags=None) -> PassSo
         raise ValueError(f"two passes are both named {dup}: " + ", ".join(
             f"{ps.name!r}" for ps in extra_passes if ps.func in dup))
     order = check_phase_order(extra_passes)
+    if any(p > 0.0 for p in periodic):
+        flat = [ps.name for ps in extra_passes if "cell_start[" in ps.source and PERIODIC_MARK not in ps.source]
+        if flat:
+            raise ValueError(f"passes {flat} loop over the cells of a non-periodic grid, and this scene has periodic "
+                             f"axes (periods {list(periodic)} m): build their loops with neighbour_pass(..., "
+                             "periodic=scales.periodic) or candidates(..., periodic=...)")
     pass_sources = "\n".join(textwrap.dedent(ps.source) for ps in extra_passes)
     inlet_scene = any(t.prescribed_tags for t in terms)
     rates_body = f"""        tag_i = tag[i]
@@ -530,8 +654,8 @@ def generate(components: dict, dim: int, terms: list[Term], tags=None) -> PassSo
 {_indent(cell_of_i(dim), 8)}        drho_i = 0.0
         acc_i[k] = 0.0
         if tag_mode[tag_i] == {MODE_MOVES}:
-{_fluid_source(terms, dim)}            acc[k, i] = acc_i[k] + g[k]
-{_wall_source(wall_tags, dim, skip_dry_rows=not inlet_scene)}        drho[i] = drho_i
+{_fluid_source(terms, dim, periodic)}            acc[k, i] = acc_i[k] + g[k]
+{_wall_source(wall_tags, dim, skip_dry_rows=not inlet_scene, periodic=periodic)}        drho[i] = drho_i
 """
     source = f'''"""Generated by sphkit.physics.wcsph; do not edit.
 dim: {dim}

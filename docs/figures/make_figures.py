@@ -365,9 +365,60 @@ def dam_break_convergence(outdir, tmp, study=None):
     (outdir / "dam_break_convergence.json").write_text(json.dumps({"runs": res, "orders": orders}, indent=1))
 
 
+TG_DX = (0.04, 0.02, 0.01)
+#: label → overrides of configs/taylor_green.yaml (which shifts)
+TG_VARIANTS = {"Fickian shifting (shipped)": [], "no shifting": ["shifting.kind=none"]}
+
+
+def taylor_green(outdir, tmp):
+    """configs/taylor_green.yaml at three resolutions with and without shifting: the kinetic
+    energy against e^{2bt} and the RMS velocity error against dx (fitted order)."""
+    from sphkit.analysis.metrics import decay_rate, taylor_green_velocity_error
+
+    res, series = {}, {}
+    for label, extra in TG_VARIANTS.items():
+        for dx in TG_DX:
+            cfg, ds, summary = run("configs/taylor_green.yaml", [f"case.dx={dx}", "run.threads=1", *extra], tmp)
+            case, nu = cfg.case, cfg.viscosity.nu
+            t, ke = ds.time.values, ds.kinetic_energy.values
+            exact = 2.0 * case.decay_rate(nu)
+            res[f"{label}+dx={dx:g}"] = {
+                "decay_rate_error": decay_rate(t, ke) / exact - 1.0,
+                "velocity_L2_end": taylor_green_velocity_error(ds, t.size - 1, case, nu),
+                "ke_ratio_end": float(ke[-1] / (ke[0] * math.exp(exact * t[-1]))),
+                "wall_s": float(summary["wall_seconds"])}
+            series[(label, dx)] = (t, ke / (ke[0] * np.exp(exact * t)))
+    orders = {label: _fit_order(TG_DX, [res[f"{label}+dx={dx:g}"]["velocity_L2_end"] for dx in TG_DX])
+              for label in TG_VARIANTS}
+    fig, axs = plt.subplots(1, 2, figsize=(12, 4.8))
+    for label, colour in zip(TG_VARIANTS, ("C0", "C3")):
+        for dx, style in zip(TG_DX, (":", "--", "-")):
+            t, ratio = series[(label, dx)]
+            axs[0].semilogy(t, ratio, style, color=colour, label=f"{label}, {round(1 / dx)}²")
+        y = [res[f"{label}+dx={dx:g}"]["velocity_L2_end"] for dx in TG_DX]
+        axs[1].loglog(TG_DX, y, "o-", color=colour, label=f"{label} (order {orders[label]:+.2f})")
+    axs[0].axhline(1.0, color="k", lw=0.8)
+    axs[0].set_xlabel("t [s]")
+    axs[0].set_ylabel("kinetic energy / exact e^{2bt}")
+    axs[0].set_title("kinetic energy against the exact decay (Re = 100)", fontsize=10)
+    axs[1].set_xlabel("dx [m]")
+    axs[1].set_ylabel("RMS |v − v_exact| / (U e^{bt}) at t = 1 s")
+    axs[1].set_title("velocity error against dx (fitted order)", fontsize=10)
+    axs[1].set_xticks(TG_DX)
+    axs[1].set_xticklabels([f"{d:g}" for d in TG_DX])
+    axs[1].xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+    for ax in axs:
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=7)
+    fig.suptitle("Taylor–Green vortex, periodic unit square: quintic spline h = dx, laminar ν = 0.01 m² s-1")
+    fig.tight_layout()
+    fig.savefig(outdir / "taylor_green.png", dpi=110)
+    (outdir / "taylor_green.json").write_text(json.dumps({"runs": res, "orders": orders}, indent=1))
+
+
 CASES = {"dam_break": dam_break, "hydrostatic": hydrostatic, "paper_method": paper_method,
          "dam_break_3d": dam_break_3d, "hydrostatic_3d": hydrostatic_3d, "die_cavity_dummy": die_cavity_dummy,
-         "dam_break_convergence": dam_break_convergence}
+         "dam_break_convergence": dam_break_convergence, "taylor_green": taylor_green}
 DEFAULT = ("dam_break", "hydrostatic")  # paper_method and the 3-D cases are slow: ask with --only
 
 if __name__ == "__main__":

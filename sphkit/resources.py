@@ -90,8 +90,8 @@ BASE_MEMORY = 250_000_000
 #: (the config as YAML), HDF5 superblock and object headers (measured 50–75 kB)
 FILE_HEADER_BYTES = 60_000
 #: bytes a file with ``output.static_walls: once`` takes beyond its data: the HDF5 object
-#: headers of the two particle axes and the fields written once (measured 3.3–5.0 kB)
-STATIC_LAYOUT_BYTES = 5_000
+#: headers of the two particle axes and the fields written once (measured 3.3–5.1 kB)
+STATIC_LAYOUT_BYTES = 6_000
 #: frames per chunk of the per-frame scalar variables (time and the diagnostics), as
 #: :mod:`sphkit.io.netcdf` writes them: the file grows by whole chunks of 512 × 8 bytes
 DIAGNOSTIC_CHUNK = 512

@@ -172,6 +172,8 @@ def test_metric_specs_are_validated():
     ("jet_impact.yaml", ["jet_impact"]),
     ("annular_cavity.yaml", ["cavity_filling", "mass_balance"]),
     ("die_cavity.yaml", ["cavity_filling", "mass_balance"]),
+    ("taylor_green.yaml", ["taylor_green"]),
+    ("poiseuille.yaml", ["poiseuille"]),
 ])
 def test_every_shipped_case_declares_its_metrics(config, kinds):
     cfg = load_config(CONFIGS / config)
@@ -183,7 +185,7 @@ def test_every_builtin_metric_kind_has_a_test_here():
     from sphkit.analysis.case_metrics import METRICS
 
     tested = {"dam_break_front", "dam_break_height", "hydrostatic_pressure", "jet_impact", "cavity_filling",
-              "mass_balance"}
+              "mass_balance", "taylor_green", "poiseuille"}
     assert {cls.kind_name() for cls in METRICS} == tested
 
 
@@ -337,3 +339,40 @@ def test_front_error_spans_the_frames_with_a_front_ends_included():
     diff = np.interp(used[:, 0], T[1:], pos[1:, 0, 0]) - used[:, 1]
     assert scalars["front_error_martin_moyce"].value == pytest.approx(np.sqrt(np.mean(diff**2)), rel=1e-12)
     assert scalars["front_lead_martin_moyce"].value == pytest.approx(diff.mean(), rel=1e-12)
+
+
+def test_taylor_green_metric_fits_the_decay_and_compares_velocities():
+    """Frames of the exact field, with a kinetic energy decaying 5 % faster than e^{2bt} and
+    the last frame's velocity off by 0.02 U e^{bt} along x."""
+    cfg = load_config(CONFIGS / "taylor_green.yaml", ["case.dx=0.1"])
+    case, nu = cfg.case, cfg.viscosity.nu
+    g = (np.arange(10) + 0.5) * 0.1
+    x = np.stack(np.meshgrid(g, g, indexing="ij")).reshape(2, -1)
+    t = np.array([0.0, 0.5, 1.0])
+    ds = frames(t, np.stack([x.T] * 3))
+    vel = np.stack([case.exact_velocity(x, tk, nu).T for tk in t])
+    vel[-1, :, 0] += 0.02 * np.exp(case.decay_rate(nu) * t[-1])
+    ke = 250.0 * np.exp(1.05 * 2 * case.decay_rate(nu) * t)
+    ds = ds.assign(velocity=(("time", "particle", "spatial"), vel), kinetic_energy=("time", ke))
+    scalars, series, _ = compute_metrics(ds, cfg, [{"kind": "taylor_green"}])
+    assert scalars["decay_rate_error"].value == pytest.approx(0.05, rel=1e-9)
+    assert scalars["velocity_L2"].value == pytest.approx(0.02, rel=1e-9)
+    assert series["velocity_L2"].values[0] < 1e-14
+
+
+def test_poiseuille_metric_against_the_series():
+    cfg = load_config(CONFIGS / "poiseuille.yaml")
+    case, nu = cfg.case, cfg.viscosity.nu
+    y = (np.arange(40) + 0.5) * case.dx
+    pos = np.stack([np.full(40, 1e-4), y], axis=1)
+    t = np.array([0.1, 0.2])
+    ds = frames(t, np.stack([pos, pos]))
+    scale = case.force * case.width ** 2 / (8 * nu)
+    vel = np.zeros((2, 40, 2))
+    vel[:, :, 0] = [case.exact_velocity(y, tk, nu) for tk in t]
+    vel[1, :, 0] += 0.01 * scale
+    ds = ds.assign(velocity=(("time", "particle", "spatial"), vel))
+    scalars, series, _ = compute_metrics(ds, cfg, [{"kind": "poiseuille"}])
+    assert scalars["velocity_rms"].value == pytest.approx(0.01, rel=1e-9)
+    assert scalars["velocity_max"].value == pytest.approx(0.01, rel=1e-9)
+    assert series["velocity_rms"].values[0] < 1e-12

@@ -8,7 +8,8 @@ import pytest
 import xarray as xr
 
 from sphkit.analysis.metrics import (decay_rate, front_position, hydrostatic_errors, interp_reference,
-                                     particles_inside_walls, particles_over_walls, taylor_green_velocity_error)
+                                     particles_inside_walls, particles_over_walls, poiseuille_velocity_error,
+                                     taylor_green_velocity_error)
 from sphkit.particles import DUMMY, FLUID
 
 
@@ -255,3 +256,26 @@ def test_taylor_green_velocity_error_against_the_exact_field():
     ds = _run_ds(np.stack([x.T, x.T]), np.full(100, FLUID), velocity=vel).assign_coords(time=[t, t])
     assert taylor_green_velocity_error(ds, 0, case, nu) < 1e-14
     assert taylor_green_velocity_error(ds, 1, case, nu) == pytest.approx(0.03, rel=1e-12)
+
+
+def test_poiseuille_velocity_error_against_the_series():
+    from sphkit.physics.cases import Poiseuille2D
+
+    case = Poiseuille2D(dx=2.5e-5)
+    nu, t = 1e-6, 0.1125
+    y = (np.arange(40) + 0.5) * 2.5e-5
+    pos = np.stack([np.full(40, 1e-4), y], axis=1)
+    exact = np.stack([case.exact_velocity(y, t, nu), np.zeros(40)], axis=1)
+    scale = case.force * case.width ** 2 / (8 * nu)
+    bumped = exact.copy()
+    bumped[7, 0] += 0.05 * scale
+    ds = _run_ds(np.stack([pos, pos]), np.full(40, FLUID), velocity=np.stack([exact, bumped])).assign_coords(
+        time=[t, t])
+    rms, largest = poiseuille_velocity_error(ds, 0, case, nu)
+    assert rms < 1e-12 and largest < 1e-12
+    rms, largest = poiseuille_velocity_error(ds, 1, case, nu)
+    assert largest == pytest.approx(0.05, rel=1e-9)
+    assert rms == pytest.approx(0.05 / np.sqrt(40), rel=1e-9)
+    # the series at t = 0 is the fluid at rest, and tends to the parabola
+    np.testing.assert_allclose(case.exact_velocity(y, 0.0, nu), 0.0, atol=1e-6 * scale)
+    np.testing.assert_allclose(case.exact_velocity(y, 50.0, nu), case.force * y * (1e-3 - y) / (2 * nu), rtol=1e-9)

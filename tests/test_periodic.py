@@ -76,8 +76,9 @@ def test_2d_candidates_wrap_around_periodic_axes(periodic):
     assert n_bf.mean() > 10
 
 
-# each combination compiles a pass of its own: x alone (two x segments), z alone (the layer
-# wrap), and all three
+# each combination compiles a pass of its own (about 3 s): x alone (two x segments), z alone
+# (the layer wrap), and all three; in CI's slow step, as the other 3-D compiles
+@pytest.mark.slow
 @pytest.mark.parametrize("periodic", [(True, False, False), (False, False, True), (True, True, True)])
 def test_3d_candidates_wrap_around_periodic_axes(periodic):
     lo, hi, r = (0.0, 0.1, -0.3), (0.44, 0.43, 0.03), 0.1  # 4, 3, 3 cells of 0.11 m
@@ -194,3 +195,23 @@ def test_config_errors_of_a_periodic_scene_name_the_key():
         load_config(CONFIG, overrides=["case.dx=0.03"])
     with pytest.raises(ConfigError, match="probes: .*periodic axes.*allowed: no probes"):
         load_config(CONFIG, overrides=["probes=[{kind: pressure, name: p, at: [0.5, 0.5]}]"])
+
+
+def test_the_plates_of_a_periodic_channel_tile_the_period():
+    """Each wall layer of the Poiseuille channel is a row at its offset behind the face with
+    particles at (i + ½)·spacing: no ends, so the rows continue across the periodic edge."""
+    from sphkit.config import load_config
+    from sphkit.scheduler import build_plan
+
+    root = Path(__file__).resolve().parents[1]
+    cfg = load_config(root / "configs" / "poiseuille.yaml")
+    plan = build_plan(cfg)
+    geo, dx = plan.geometry, cfg.case.dx
+    assert plan.scales.periodic == (cfg.case.length, 0.0)
+    assert geo.fluid.shape[1] == round(cfg.case.length / dx) * round(cfg.case.width / dx)
+    walls = geo.walls
+    for y in np.unique(np.round(walls[1] / dx, 6)):
+        row = np.sort(walls[0][np.isclose(walls[1] / dx, y)])
+        np.testing.assert_allclose(row, (np.arange(round(cfg.case.length / dx)) + 0.5) * dx, rtol=0, atol=1e-12)
+        assert y < 0 or y > cfg.case.width / dx
+    assert plan.scales.gravity == (cfg.case.force, 0.0)

@@ -20,20 +20,21 @@ DAM_BREAK = Path(__file__).resolve().parents[1] / "configs" / "dam_break.yaml"
 
 #: built-in kinds every slot must have (at least) and the module that provides them
 BUILTINS = {
-    "case": ({"dam_break_2d", "hydrostatic_tank_2d", "dam_break_3d", "hydrostatic_tank_3d", "scene"},
-             "sphkit.physics.cases"),
-    "body": ({"fluid_block", "tank", "solid_block"}, "sphkit.physics.bodies"),
+    "case": ({"dam_break_2d", "hydrostatic_tank_2d", "dam_break_3d", "hydrostatic_tank_3d", "scene",
+              "taylor_green_2d", "poiseuille_2d"}, "sphkit.physics.cases"),
+    "body": ({"fluid_block", "tank", "solid_block", "plate"}, "sphkit.physics.bodies"),
     "kernel": ({"wendland_c2", "wendland_c4", "cubic_spline", "quintic_spline"}, "sphkit.physics.kernels"),
     "corrector": ({"none"}, "sphkit.physics.correctors"),
     "density_filter": ({"none"}, "sphkit.physics.filters"),
     "diffusion": ({"none"}, "sphkit.physics.diffusion"),
+    "shifting": ({"none", "fickian"}, "sphkit.physics.shifting"),
     "boundary": ({"dummy"}, "sphkit.physics.boundaries"),
     "eos": ({"tait", "linear"}, "sphkit.physics.eos"),
     "viscosity": ({"artificial", "none"}, "sphkit.physics.viscosity"),
     "integrator": ({"predictor_corrector", "symplectic"}, "sphkit.physics.integrators"),
     "probe": ({"pressure", "wall_pressure", "force", "body_force", "elevation"}, "sphkit.physics.probes"),
     "metric": ({"dam_break_front", "dam_break_height", "hydrostatic_pressure", "jet_impact", "cavity_filling",
-                "mass_balance"}, "sphkit.analysis.case_metrics"),
+                "mass_balance", "taylor_green", "poiseuille"}, "sphkit.analysis.case_metrics"),
 }
 #: built-in modules that add kinds to a slot another module also fills: module → (slot, kinds)
 MORE_BUILTINS = {

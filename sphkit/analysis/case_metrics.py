@@ -248,6 +248,28 @@ class TaylorGreen(Metric):
                     "velocity_L2": Series(l2, "1", "RMS |v − v_exact| / (U e^{bt})")})
 
 
+class Poiseuille(Metric):
+    """Channel flow (:class:`~sphkit.physics.cases.Poiseuille2D`) against the series solution
+    for the viscosity component's ν: RMS and largest |v_x − v_exact| over the steady centre
+    speed F L²/(8ν) at the last frame
+    (:func:`sphkit.analysis.metrics.poiseuille_velocity_error`). Series: the RMS per frame."""
+
+    kind: Literal["poiseuille"] = "poiseuille"
+
+    def compute(self, ds, config):
+        from sphkit.analysis.metrics import poiseuille_velocity_error
+
+        case, nu = config.case, float(getattr(config.viscosity, "nu", 0.0))
+        errors = [poiseuille_velocity_error(ds, k, case, nu) for k in range(ds.time.size)]
+        rms, largest = errors[-1]
+        return MetricValues(
+            scalars={"velocity_rms": Scalar(rms, "1", "RMS |v_x − v_exact| / (F L²/8ν), last frame", error=True),
+                     "velocity_max": Scalar(largest, "1", "max |v_x − v_exact| / (F L²/8ν), last frame",
+                                            error=True)},
+            series={"velocity_rms": Series(np.array([e[0] for e in errors]), "1",
+                                           "RMS |v_x − v_exact| / (F L²/8ν)")})
+
+
 class CavityFilling(Metric):
     """Filling of a cavity body: the time its fill fraction (diagnostic ``fill_fraction_BODY``)
     first reaches ``target`` (linear between frames; nan if never), the final fill fraction
@@ -303,7 +325,8 @@ class MassBalance(Metric):
             series={"mass_imbalance": Series(imbalance, "1", "|M − M0 − inflow| / (M0 + inflow at the end)")})
 
 
-METRICS = (DamBreakFront, DamBreakHeight, HydrostaticPressure, JetImpact, TaylorGreen, CavityFilling, MassBalance)
+METRICS = (DamBreakFront, DamBreakHeight, HydrostaticPressure, JetImpact, TaylorGreen, Poiseuille, CavityFilling,
+           MassBalance)
 
 
 @hookimpl

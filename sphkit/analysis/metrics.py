@@ -135,3 +135,15 @@ def taylor_green_velocity_error(ds, frame: int, case, nu: float) -> float:
     exact = case.exact_velocity(x, t, nu)
     amplitude = case.speed * math.exp(case.decay_rate(nu) * t)
     return float(np.sqrt(((v - exact) ** 2).sum(axis=0).mean()) / amplitude)
+
+
+def poiseuille_velocity_error(ds, frame: int, case, nu: float) -> tuple[float, float]:
+    """(RMS, max) over fluid particles of |v_x − v_exact(y, t)| at ``frame`` of a run of the
+    :class:`~sphkit.physics.cases.Poiseuille2D` ``case`` with kinematic viscosity ``nu``
+    [m² s-1], over the steady centre speed F L²/(8ν) [-]."""
+    fl = _fluid(ds)
+    t = float(ds.time.values[frame])
+    pos = ds.position.values[frame][fl]
+    err = np.abs(ds.velocity.values[frame][fl][:, 0] - case.exact_velocity(pos[:, 1], t, nu))
+    scale = case.force * case.width ** 2 / (8.0 * nu)
+    return float(np.sqrt((err ** 2).mean()) / scale), float(err.max() / scale)

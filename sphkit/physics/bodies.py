@@ -213,8 +213,51 @@ class SolidBlock(WallBody):
                 & (y > self.lo[1]) & (y < self.lo[1] + self.size[1]))
 
 
+class Plate(WallBody):
+    """A flat 2-D wall y = ``height`` along x from ``start`` over ``length`` [m], solid on one
+    ``side`` (below or above the face), with no ends: the wall of a channel that is periodic
+    along x. Each layer is a row at its offset behind the face, its particles at
+    start + (i + ½)·spacing, so that the rows tile the period when ``length`` is a whole number
+    of spacings."""
+
+    kind: Literal["plate"] = "plate"
+    height: float = Field(description="height y of the face [m]")
+    start: float = Field(0.0, description="x where the plate begins [m]")
+    length: Positive = Field(description="extent along x [m]")
+    side: Literal["below", "above"] = Field(description="where the solid is, relative to the face")
+
+    @property
+    def dim(self) -> int:
+        return 2
+
+    def bounds(self):
+        return (self.start, self.height), (self.start + self.length, self.height)
+
+    def particles(self, layers, dx):
+        sign = -1.0 if self.side == "below" else 1.0
+        xs, ys, which = [], [], []
+        for layer in layers:
+            count = int(round(self.length / layer.spacing))
+            x = self.start + (np.arange(count) + 0.5) * (self.length / count)
+            xs.append(x)
+            ys.append(np.full(count, self.height + sign * layer.offset))
+            which.append(np.full(count, layer.tag, dtype=np.int8))
+        if not xs:
+            return np.zeros((2, 0)), np.zeros(0, dtype=np.int8)
+        return np.vstack([np.concatenate(xs), np.concatenate(ys)]), np.concatenate(which)
+
+    def faces(self):
+        normal = (0.0, 1.0) if self.side == "below" else (0.0, -1.0)
+        return [((self.start + 0.5 * self.length, self.height), normal, (self.length,))]
+
+    def inside(self, points, dx=None):
+        beyond = points[1] < self.height if self.side == "below" else points[1] > self.height
+        return beyond & (points[0] >= self.start) & (points[0] <= self.start + self.length)
+
+
 @hookimpl
 def sphkit_add_components(registry):
     registry.add(FluidBlock)
     registry.add(Tank)
     registry.add(SolidBlock)
+    registry.add(Plate)

@@ -289,8 +289,82 @@ class TaylorGreen2D(Case):
         return [{"kind": "taylor_green"}]
 
 
+class Poiseuille2D(Case):
+    """Body-force-driven flow between two plates (Morris, Fox & Zhu 1997, JCP 136:214 §5.1),
+    periodic along x: fluid fills 0 ≤ y ≤ ``width`` over one period ``length`` of x, at rest at
+    t = 0, between plates (:class:`~sphkit.physics.bodies.Plate`) whose walls come from the
+    boundary model; the body force ``force`` F per unit mass [m s-2] along +x replaces gravity.
+    With ν the viscosity component's the velocity is the series
+
+        v_x(y, t) = F y (L − y)/(2ν) − Σ_n 4FL²/(νπ³(2n+1)³) sin((2n+1)πy/L) e^{−(2n+1)²π²νt/L²}
+
+    (L = ``width``; :meth:`exact_velocity`), tending to the parabola of centre speed FL²/(8ν).
+    Defaults are Morris et al.'s: L = 1 mm, F = 2e-4 m s-2, which with ν = 1e-6 m² s-1 give
+    2.5e-5 m s-1 at the centre (Re = 0.025). ``speed`` is the expected largest speed (sets c0
+    when eos.c0 is 'auto'); ``reference_depth`` is L.
+    """
+
+    kind: Literal["poiseuille_2d"] = "poiseuille_2d"
+    gravity: float = Field(0.0, ge=0, le=0, description="gravitational acceleration [m s-2]; 0: the "
+                           "channel is driven by ``force``")
+    width: float = Field(1.0e-3, gt=0, description="distance L between the plates [m]")
+    length: float = Field(0.5e-3, gt=0, description="period of the channel along x [m]")
+    force: float = Field(2.0e-4, gt=0, description="body force F per unit mass along +x [m s-2]")
+    speed: float = Field(2.5e-5, gt=0, description="largest speed expected in the flow [m s-1] (the "
+                         "steady centre speed FL²/(8ν) for the defaults)")
+
+    @model_validator(mode="after")
+    def _lattice_fits(self):
+        for key in ("length", "width"):
+            cells = getattr(self, key) / self.dx
+            if abs(cells - round(cells)) > 1e-9 * cells or round(cells) < 4:
+                raise InvalidValue("dx", self.dx, f"dx = {self.dx:g} m does not divide {key} = "
+                                   f"{getattr(self, key):g} m into a whole number (≥ 4) of particles "
+                                   f"({cells:.6g}); allowed: dx = {key} / N, N ≥ 4")
+        return self
+
+    def gravity_vector(self):
+        return (float(self.force), 0.0)
+
+    def expected_speed(self):
+        return float(self.speed)
+
+    def reference_depth(self):
+        return float(self.width)
+
+    def bodies(self):
+        from sphkit.physics.bodies import FluidBlock, Plate
+
+        L, W = float(self.length), float(self.width)
+        return [FluidBlock(name="fluid", lo=(0.0, 0.0), size=(L, W)),
+                Plate(name="floor", height=0.0, length=L, side="below"),
+                Plate(name="lid", height=W, length=L, side="above")]
+
+    def domain(self, margin):
+        return (0.0, -margin), (float(self.length), float(self.width) + margin)
+
+    def periods(self):
+        return (float(self.length), 0.0)
+
+    def exact_velocity(self, y: np.ndarray, t: float, nu: float, terms: int = 200) -> np.ndarray:
+        """v_x [m s-1] at heights ``y`` [m] and time ``t`` [s] for kinematic viscosity ``nu``
+        [m² s-1] (the series above, ``terms`` of it)."""
+        L, F = float(self.width), float(self.force)
+        y = np.asarray(y, dtype=float)
+        v = F * y * (L - y) / (2.0 * nu)
+        for n in range(terms):
+            k = 2 * n + 1
+            v -= (4.0 * F * L * L / (nu * math.pi ** 3 * k ** 3) * np.sin(k * math.pi * y / L)
+                  * math.exp(-k * k * math.pi ** 2 * nu * t / (L * L)))
+        return v
+
+    def metrics(self):
+        return [{"kind": "poiseuille"}]
+
+
 @hookimpl
 def sphkit_add_components(registry):
+    registry.add(Poiseuille2D)
     registry.add(TaylorGreen2D)
     registry.add(DamBreak2D)
     registry.add(HydrostaticTank2D)

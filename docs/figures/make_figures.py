@@ -416,9 +416,58 @@ def taylor_green(outdir, tmp):
     (outdir / "taylor_green.json").write_text(json.dumps({"runs": res, "orders": orders}, indent=1))
 
 
+POIS_N = (20, 40, 80)
+POIS_TIMES = (0.0225, 0.045, 0.1125, 0.225, 0.495)
+
+
+def poiseuille(outdir, tmp):
+    """configs/poiseuille.yaml at 20, 40 and 80 particles across the channel: profiles at
+    Morris et al.'s times against the series (40 across), and the RMS error against dx."""
+    from sphkit.analysis.metrics import poiseuille_velocity_error
+
+    res, profiles = {}, {}
+    for n in POIS_N:
+        cfg, ds, summary = run("configs/poiseuille.yaml", [f"case.dx={1e-3 / n}", "run.threads=1"], tmp)
+        case, nu = cfg.case, cfg.viscosity.nu
+        row = {"wall_s": float(summary["wall_seconds"])}
+        for when in POIS_TIMES:
+            k = int(np.argmin(np.abs(ds.time.values - when)))
+            row[f"rms_t{when:g}"], row[f"max_t{when:g}"] = poiseuille_velocity_error(ds, k, case, nu)
+            if n == 40:
+                fl = ds.tag.values == 0
+                profiles[when] = (ds.position.values[k][fl, 1], ds.velocity.values[k][fl, 0], float(ds.time[k]))
+        res[f"L/{n}"] = row
+    scale = case.force * case.width ** 2 / (8 * nu)
+    fig, axs = plt.subplots(1, 2, figsize=(12, 4.8))
+    yy = np.linspace(0.0, case.width, 200)
+    for when, colour in zip(POIS_TIMES, ("C0", "C1", "C2", "C3", "C4")):
+        y, v, t = profiles[when]
+        axs[0].plot(v / scale, y / case.width, ".", ms=2, color=colour)
+        axs[0].plot(case.exact_velocity(yy, t, nu) / scale, yy / case.width, "-", lw=0.8, color=colour,
+                    label=f"t = {t:.4g} s")
+    axs[0].set_xlabel("v_x / (F L²/8ν)")
+    axs[0].set_ylabel("y / L")
+    axs[0].set_title("profiles, 40 particles across (dots) and the series (lines)", fontsize=10)
+    dxs = [1e-3 / n for n in POIS_N]
+    for when in (0.1125, 0.495):
+        y = [res[f"L/{n}"][f"rms_t{when:g}"] for n in POIS_N]
+        axs[1].loglog(dxs, y, "o-", label=f"t = {when:g} s (order {_fit_order(dxs, y):+.2f})")
+    axs[1].set_xlabel("dx [m]")
+    axs[1].set_ylabel("RMS |v_x − v_exact| / (F L²/8ν)")
+    axs[1].set_title("error against dx (fitted order)", fontsize=10)
+    for ax in axs:
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=7)
+    fig.suptitle("Poiseuille flow (Morris et al. 1997), periodic channel: quintic spline h = dx, Adami no-slip plates")
+    fig.tight_layout()
+    fig.savefig(outdir / "poiseuille.png", dpi=110)
+    (outdir / "poiseuille.json").write_text(json.dumps(res, indent=1))
+
+
 CASES = {"dam_break": dam_break, "hydrostatic": hydrostatic, "paper_method": paper_method,
          "dam_break_3d": dam_break_3d, "hydrostatic_3d": hydrostatic_3d, "die_cavity_dummy": die_cavity_dummy,
-         "dam_break_convergence": dam_break_convergence, "taylor_green": taylor_green}
+         "dam_break_convergence": dam_break_convergence, "taylor_green": taylor_green,
+         "poiseuille": poiseuille}
 DEFAULT = ("dam_break", "hydrostatic")  # paper_method and the 3-D cases are slow: ask with --only
 
 if __name__ == "__main__":

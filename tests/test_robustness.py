@@ -424,3 +424,22 @@ def test_a_checkpoint_from_before_a_new_config_key_still_matches_its_config():
     assert config_differences(_with_defaults(old), current) == []
     assert config_differences(_with_defaults(old), load_config(
         root / "configs" / "dam_break.yaml", ["shifting.kind=fickian"]).model_dump(mode="json"))
+
+
+def test_resume_right_after_a_filters_step_keeps_its_cell_list(tmp_path):
+    """Shifting after every step: every checkpoint follows a filters step, whose cell list the
+    next evaluation keeps; the resumed run restores that list and equals a straight run."""
+    tg = Path(__file__).resolve().parents[1] / "configs" / "taylor_green.yaml"
+    sets = ["case.dx=0.05", "shifting.every=1", "output.every=0.01", "run.threads=1", "run.progress=false"]
+    straight = tmp_path / "straight.nc"
+    whole = Simulation(load_config(tg, [*sets, "integrator.t_end=0.06"]), str(straight))
+    whole.run(progress=False)
+    part = tmp_path / "part.nc"
+    first = Simulation(load_config(tg, [*sets, "integrator.t_end=0.03"]), str(part))
+    first.run(progress=False)
+    assert first._built_after_step
+    resumed = Simulation(load_config(tg, [*sets, "integrator.t_end=0.06"]), str(part), resume=True)
+    resumed.run(progress=False)
+    _assert_identical(_frames(part), _frames(straight))
+    # no extra build after the resume: the kept cell list was restored
+    assert resumed.neighbour_builds == whole.neighbour_builds

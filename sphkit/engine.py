@@ -295,10 +295,10 @@ class Simulation:
         ``moved`` [m]: an exact bound on how far any particle moved since the previous
         evaluation (the integrator knows it: ½Δt·max|v| after a predictor). The cell list is
         then kept, without a rebuild or reordering, while the total since the last build is
-        below half the cell slack (:meth:`CellGrid.slack`); None = always rebuild.
+        below half the cell slack (:meth:`CellGrid.slack`); None = always rebuild. After a step
+        whose filters rebuilt the list (:attr:`built_after_step`), ``moved`` counts from that
+        build, whose own displacement ``_moved_since_build`` already holds.
         """
-        if moved is None and self._built_after_step:
-            moved = 0.0  # the filters' build, and _moved_since_build holds their displacement
         self._built_after_step = False
         if moved is not None and self._moved_since_build + moved < self._reuse_limit:
             self._moved_since_build += moved
@@ -323,6 +323,13 @@ class Simulation:
             # the next evaluation keeps this build while the particles stay within the slack
             self._moved_since_build = sum(self._displacement(self._filter_displacement[f.__name__]) for f, _ in due)
             self._built_after_step = True
+
+    @property
+    def built_after_step(self) -> bool:
+        """True between a step whose filters rebuilt the cell list (and moved the particles by
+        at most what ``_moved_since_build`` holds) and the next evaluation: an integrator that
+        has moved nothing since may call ``evaluate(moved=0.0)`` to keep that list."""
+        return self._built_after_step
 
     def _displacement(self, spec: float | str) -> float:
         """How far [m] a filters pass moved any particle: its bound, or the largest length

@@ -105,6 +105,14 @@ def test_the_filters_build_serves_the_next_evaluation(tmp_path):
     assert sim.lost_total == 0
 
 
+def test_an_integrator_that_moves_before_its_evaluation_rebuilds(tmp_path):
+    """The predictor–corrector moves the particles (its predictor) before it evaluates: the
+    filters' cell list is not kept for that evaluation, which rebuilds."""
+    sim = _sim(tmp_path, "integrator.kind=predictor_corrector", "integrator.t_end=0.02", "output.every=0.02")
+    sim.run(progress=False, log=lambda m: None)
+    assert sim.neighbour_builds >= 2 * sim.step_count
+
+
 @pytest.mark.parametrize("key,value", [("shifting.coefficient", "0"), ("shifting.max_step", "0.9"),
                                        ("shifting.kind", "lind")])
 def test_bad_shifting_options_are_refused_naming_the_key(tmp_path, key, value):

@@ -154,7 +154,8 @@ class Symplectic(Integrator):
         return _update_terms(self, (("predict", _PREDICT), ("symplectic_correct", _SYMPLECTIC)))
 
     def step(self, sim, dt):
-        sim.evaluate()
+        # nothing has moved since the previous step's filters built the cell list (if they did)
+        sim.evaluate(moved=0.0 if sim.built_after_step else None)
         moved = _update(sim, "predict", 0.5 * dt)
         # the predictor moved every particle by at most `moved`: the cell list may be kept
         sim.evaluate(moved=moved)

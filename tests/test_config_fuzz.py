@@ -254,7 +254,9 @@ def wrong_values(prop: dict) -> list:
         return ["maybe", 2.5, [True], {"x": 1}]
     if types == {"string"} or consts:
         enum = [e for m in _members(prop) for e in m.get("enum", [])] + consts
-        return ([123, [1], {"x": 1}] if not (enum or consts) else ["bogus_choice", 123, [1]])
+        out = [123, [1], {"x": 1}] if not (enum or consts) else ["bogus_choice", 123, [1]]
+        # a number is no wrong type where a member accepts numbers (e.g. eos.c0: > 0 or 'auto')
+        return [v for v in out if not isinstance(v, int)] if types & {"number", "integer"} else out
     if types == {"array"}:
         return ["abc", 5, {"x": 1}]
     if types == {"object"} or "$ref" in prop:

@@ -191,6 +191,8 @@ def test_a_pass_looping_over_a_non_periodic_grid_is_refused():
 def test_config_errors_of_a_periodic_scene_name_the_key():
     from sphkit.config import ConfigError, load_config
 
+    with pytest.raises(ConfigError, match=r"case\.dx = 5e-324: .*whole number.*allowed: dx = length / N"):
+        load_config(CONFIG, overrides=["case.dx=5e-324"])
     with pytest.raises(ConfigError, match=r"case\.dx = 0\.03: .*whole number.*allowed: dx = length / N"):
         load_config(CONFIG, overrides=["case.dx=0.03"])
     with pytest.raises(ConfigError, match="probes: .*periodic axes.*allowed: no probes"):

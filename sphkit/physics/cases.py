@@ -40,6 +40,18 @@ def _too_coarse(dx: float, what: str, lengths) -> InvalidValue | None:
                         f"allowed: dx ≤ {min(lengths) / 4:g} m")
 
 
+def _does_not_tile(dx: float, length: float, key: str, least: int) -> InvalidValue | None:
+    """The error on ``dx`` when it does not divide ``length`` (the value of the case key
+    ``key``) [m] into a whole number (≥ ``least``, ≤ 10⁷) of particles (None: it does)."""
+    cells = length / dx
+    if math.isfinite(cells) and cells <= 1e7 and abs(cells - round(cells)) <= 1e-9 * cells and round(cells) >= least:
+        return None
+    n = min(max(least, round(cells)) if math.isfinite(cells) else least, 10 ** 7)
+    return InvalidValue("dx", dx, f"dx = {dx:g} m does not divide {key} = {length:g} m into a whole number "
+                        f"({least} to 10⁷) of particles ({cells:.6g}), so the lattice would not tile the period; "
+                        f"allowed: dx = {key} / N, {least} ≤ N ≤ 10⁷ (e.g. {length / n:g})")
+
+
 @dataclass
 class CaseGeometry:
     """What a case hands the scheduler. Positions are (dim, n) arrays [m]."""
@@ -236,11 +248,9 @@ class TaylorGreen2D(Case):
 
     @model_validator(mode="after")
     def _lattice_tiles_the_period(self):
-        cells = self.length / self.dx
-        if abs(cells - round(cells)) > 1e-9 * cells or round(cells) < 8:
-            raise InvalidValue("dx", self.dx, f"dx = {self.dx:g} m does not divide length = {self.length:g} m into "
-                               f"a whole number (≥ 8) of particles ({cells:.6g}), so the lattice would not tile "
-                               f"the period; allowed: dx = length / N, N ≥ 8 (e.g. {self.length / max(8, round(cells)):g})")
+        err = _does_not_tile(self.dx, self.length, "length", 8)
+        if err:
+            raise err
         return self
 
     def expected_speed(self):
@@ -316,11 +326,9 @@ class Poiseuille2D(Case):
     @model_validator(mode="after")
     def _lattice_fits(self):
         for key in ("length", "width"):
-            cells = getattr(self, key) / self.dx
-            if abs(cells - round(cells)) > 1e-9 * cells or round(cells) < 4:
-                raise InvalidValue("dx", self.dx, f"dx = {self.dx:g} m does not divide {key} = "
-                                   f"{getattr(self, key):g} m into a whole number (≥ 4) of particles "
-                                   f"({cells:.6g}); allowed: dx = {key} / N, N ≥ 4")
+            err = _does_not_tile(self.dx, getattr(self, key), key, 4)
+            if err:
+                raise err
         return self
 
     def gravity_vector(self):

@@ -172,7 +172,7 @@ def _body_settings(kind: str, dim: int, registry) -> dict:
     """A body of ``kind`` for the tank scene of ``dim``: its required fields derived from the
     tank (a wall body's ``lo``/``size``: a block on the lattice, 0.2 of the
     tank's length and breadth and 0.25 H high, its lower corner at 0.4 of them and 0.25 H above
-    the floor; a wall body's 2-D ``geometry`` (a cavity: the fluid inside it stays) from L/6 to
+    the floor; a plate: that block's top face, solid below; a wall body's 2-D ``geometry`` (a cavity: the fluid inside it stays) from L/6 to
     5L/6 and from H/3 to the surface H, clear of the tank's walls by more than its own wall
     layers; a fluid body's ``geometry``: a block of the block's width in the air, 0.2 H high,
     from 1.07 H; a source's gate ``a``–``b``: across the top of that block, pointing down, at
@@ -189,8 +189,10 @@ def _body_settings(kind: str, dim: int, registry) -> dict:
                             {"kind": "rectangle", "lo": [on_lattice(tank[0] / 6), on_lattice(depth / 3)],
                              "hi": [on_lattice(5 * tank[0] / 6), depth]}),
                "a": air_hi, "b": [air_lo[0], air_hi[1]], "direction": [0.0, -1.0],
-               "speed": _base_case(dim).expected_speed()}
-    needed = {"fluid": {"geometry"}, "source": {"direction"}}.get(role, set())
+               "speed": _base_case(dim).expected_speed(),
+               # a plate: the block's top face, solid below it
+               "height": lo[-1] + size[-1], "start": lo[0], "length": size[0], "side": "below"}
+    needed = {"fluid": {"geometry"}, "source": {"direction"}, "wall": {"start"}}.get(role, set())
     out = {"kind": kind, "name": f"probe_{kind}"}
     for name, field in cls.model_fields.items():
         if field.is_required() or (name in needed and name in derived):
@@ -224,17 +226,23 @@ def _case_settings(kind: str, dim: int, registry) -> dict:
                 assert key in derived, f"case kind {kind!r}: no rule derives its required field {key!r}"
                 out[key] = derived[key]
         return out
+    # a periodic case takes only a dx that divides its period: halvings of its default
+    # lengths (a channel's period and width) are tried too
+    lengths = sorted({float(f.default) for name, f in cls.model_fields.items()
+                      if name in ("length", "width") and isinstance(f.default, float) and f.default > 0})
     for m in range(20):
-        dx = 2.0 ** -m
-        data = {"case": {"kind": kind, "dx": dx}, "integrator": {"kind": base_kind("integrator", registry),
-                                                                 "t_end": 1.0}, "output": {"every": 1.0}}
-        try:
-            plan = build_plan(validate_config(data, registry))
-        except ConfigError:
-            continue  # too coarse for the case's geometry
-        if plan.geometry.fluid.shape[1] >= MIN_FLUID[cls.dim]:
-            return {"kind": kind, "dx": dx}
-    raise AssertionError(f"case {kind!r}: no dx ≥ 2^-19 m gives {MIN_FLUID[cls.dim]} fluid particles")
+        for base in (1.0, *lengths):
+            dx = base * 2.0 ** -m
+            data = {"case": {"kind": kind, "dx": dx}, "integrator": {"kind": base_kind("integrator", registry),
+                                                                     "t_end": 1.0}, "output": {"every": 1.0}}
+            try:
+                plan = build_plan(validate_config(data, registry))
+            except ConfigError:
+                continue  # too coarse for the case's geometry
+            if plan.geometry.fluid.shape[1] >= MIN_FLUID[cls.dim]:
+                return {"kind": kind, "dx": dx}
+    raise AssertionError(f"case {kind!r}: no dx ≥ 2^-19 m (or its default lengths / 2^19) gives "
+                         f"{MIN_FLUID[cls.dim]} fluid particles")
 
 
 def is_tank_scene(kinds) -> bool:

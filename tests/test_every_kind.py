@@ -503,7 +503,14 @@ def check_kind(slot: str, kind: str, dim: int, result_of, check=check_run):
                                  f"{together}") from together
 
 
-@pytest.mark.parametrize("slot,kind,dim", KINDS, ids=[f"{s}:{k}-{d}d" for s, k, d in KINDS])
+#: kinds whose short scene runs in CI's slow step: the periodic cases, each compiling passes of
+#: its own, which their validation tests (tests/validation/, also slow) run in full
+SLOW_KINDS = {("case", "taylor_green_2d"), ("case", "poiseuille_2d")}
+
+
+@pytest.mark.parametrize("slot,kind,dim", [
+    pytest.param(s, k, d, id=f"{s}:{k}-{d}d", marks=[pytest.mark.slow] if (s, k) in SLOW_KINDS else [])
+    for s, k, d in KINDS])
 def test_every_kind_runs_a_short_scene(slot, kind, dim, tmp_path_factory):
     fixed = slot == "case" and _fixed_dim(REGISTRY.get(slot, kind)) is not None
     why = None if fixed else supports(slot, kind, dim)

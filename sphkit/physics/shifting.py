@@ -64,8 +64,9 @@ class FickianShifting(Shifting):
     JCP 231:1499, eqs. 21–24; A of Skillen et al. 2013, CMAME 265:163, eq. 13; module doc)."""
 
     kind: Literal["fickian"] = "fickian"
-    coefficient: float = Field(2.0, gt=0.0, le=100.0, description="A in δr = −A h |v| Δt ∇C (Skillen et al. "
-                               "2013: 1 to 6) [-]")
+    coefficient: float = Field(10.0, gt=0.0, le=100.0, description="A in δr = −A h |v| Δt ∇C [-]; 10 keeps "
+                               "the Taylor–Green vortex ordered in weakly compressible SPH, whose steps are "
+                               "shorter than those of the incompressible SPH Skillen et al. (2013) chose 1 to 6 for")
     tensile: float = Field(0.2, ge=0.0, le=1.0, description="R of the tensile term (1 + R (W_ij/W(Δx))^n) [-]")
     exponent: int = Field(4, ge=1, le=8, description="n of the tensile term [-]")
     surface_fill: float = Field(0.9, ge=0.0, le=1.0, description="particles whose kernel sum Σ V_j W_ij is "
@@ -132,10 +133,10 @@ class FickianShifting(Shifting):
             """), "    ")
         source = neighbour_pass(SHIFT_PASS, args, i_setup, pair, i_final, i_filter="tag[i] == FLUID", dim=dim,
                                 branch_free=True, periodic=scales.periodic) + _APPLY
+        what = (f"Fickian shifting δr = −{self.coefficient:g} h|v|Δt ∇C after every {self.every} step(s) (Lind "
+                f"et al. 2012; |δr| ≤ {self.max_step:g} dx; not where Σ V W < {self.surface_fill:g})")
         spec = PassSpec(name="fickian shifting", func=SHIFT_PASS, source=source, args=args, phase="filters",
-                        every=int(self.every), displacement="shift_dr", description=(f"Fickian shifting δr = −{self.coefficient:g} h|v|Δt ∇C "
-                                              f"(Lind et al. 2012; |δr| ≤ {self.max_step:g} dx; not where "
-                                              f"Σ V W < {self.surface_fill:g})"))
+                        every=int(self.every), displacement="shift_dr", description=what)
         return [Term(name="fickian_shifting", passes=(spec,), params=params,
                      arrays={"shift_dr": (True, np.float64), "shift_dv": (True, np.float64),
                              "shift_drho": (False, np.float64)})]

@@ -44,7 +44,7 @@ def overrides(inv_dx: int, steps: int, out: str, integrator: str = "symplectic",
     dt = 0.25 * h / (1.2 * c0)
     return [
         f"case.dx={dx!r}", "kernel.kind=wendland_c2", "kernel.h_factor=1.3", "boundary.kind=dummy",
-        "viscosity.alpha=0.1", "corrector.kind=none", f"eos.c0={c0!r}", f"integrator.kind={integrator}",
+        "viscosity.alpha=0.1", "corrector.kind=none", "diffusion.kind=none", f"eos.c0={c0!r}", f"integrator.kind={integrator}",
         f"integrator.dt={dt!r}", f"integrator.t_end={steps * dt!r}", f"output.every={steps * dt!r}",
         f"output.path={out}", "run.progress=false", *extra,
     ]

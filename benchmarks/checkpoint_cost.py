@@ -27,7 +27,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def measure(dx: float, tmp: str, repeats: int = 15) -> dict:
-    cfg = load_config(ROOT / "configs" / "dam_break.yaml", [f"case.dx={dx}", "run.progress=false"])
+    cfg = load_config(ROOT / "configs" / "dam_break.yaml", [f"case.dx={dx}", "run.progress=false",
+                                                            "corrector.kind=none", "diffusion.kind=none"])
     sim = Simulation(cfg, f"{tmp}/cost_{dx}.nc", overwrite=True)
     sim.output = RunOutput(sim, overwrite=True)
     frame, ckpt, step = [], [], []

@@ -21,8 +21,9 @@ from sphkit.engine import Simulation
 inv_dx = int(sys.argv[1]) if len(sys.argv) > 1 else 708
 with tempfile.TemporaryDirectory() as tmp:
     dx = 1.0 / inv_dx
-    cfg = load_config("configs/dam_break.yaml", [f"case.dx={dx!r}", "integrator.dt=1e-5", "integrator.t_end=3e-5",
-                                                 "output.every=3e-5", f"output.path={tmp}/m.nc", "run.progress=false"])
+    cfg = load_config("configs/dam_break.yaml", [f"case.dx={dx!r}", "corrector.kind=none", "diffusion.kind=none",
+                                                 "integrator.dt=1e-5", "integrator.t_end=3e-5", "output.every=3e-5",
+                                                 f"output.path={tmp}/m.nc", "run.progress=false"])
     t = time.perf_counter()
     sim = Simulation(cfg)
     s = sim.run(progress=False, log=lambda m: None)

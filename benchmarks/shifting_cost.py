@@ -23,7 +23,7 @@ REPEATS = 5
 
 CASES = {
     "taylor_green_50x50": ("configs/taylor_green.yaml", ["integrator.t_end=0.3"]),
-    "dam_break_dx0.02": ("configs/dam_break.yaml", ["integrator.t_end=0.5"]),
+    "dam_break_dx0.02": ("configs/dam_break.yaml", ["integrator.t_end=0.5", "corrector.kind=none", "diffusion.kind=none"]),
 }
 #: the shipped Taylor–Green config shifts; the plain variant turns it off
 VARIANTS = {"plain": ["shifting.kind=none"],

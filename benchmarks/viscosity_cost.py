@@ -9,6 +9,10 @@ dam-break front, for the viscosity and density-diffusion kinds (docs/validation.
 Single thread (run.threads = 1; set NUMBA_NUM_THREADS=1 too). Each part merges its entries
 into benchmarks/results_viscosity_cost.json.
 
+Every row starts from the plain method, ``PLAIN``: the shipped config without its gradient
+correction and density diffusion (corrector and diffusion ``none``), so that a row names every
+kind it adds; ``lattice+fourtakas_0.05`` is the shipped default.
+
 ``tank``: configs/hydrostatic_tank.yaml with h = 1.3 dx (Wendland C2) and the row's overrides,
 to t = 20 √(H/g); :func:`sphkit.analysis.metrics.hydrostatic_errors` of the last frame
 (interior: > 3 dx from the surface and the walls; below surface: every particle > 3 dx below
@@ -19,17 +23,17 @@ equivalent ν. A run that a guard stops is recorded with the time and reason.
 ``Simulation.evaluate``) of the 2-D dam break at dx = 0.01 (20 000 fluid particles, h = 1.3 dx)
 at its hydrostatic start with a random velocity field (N(0, 0.1 m s-1)), for each row;
 medians of REPEATS timings of BATCH evaluations after a warm-up, and their ratio to the
-default configuration's (artificial viscosity α = 0.1, no diffusion). The rows are timed
+plain method's (artificial viscosity α = 0.1, no correction, no diffusion). The rows are timed
 interleaved (round-robin), so that a change in the shared machine's load hits all alike. A
 row's time also depends on its simulation's own allocation (within one process, two rows
 whose passes differ by one multiplication per pair have differed by 15–25 %, either way),
 so every simulation is built afresh in each of ROUNDS rounds; the ratio recorded is the
 median of the rounds' ratios, with their range.
 
-``front``: the 2-D dam break (configs/dam_break.yaml, dx = 0.02) to T = t √(2g/L) = 3 with the
-default and with each named tank row's overrides; the front Z = x/L of
+``front``: the 2-D dam break (configs/dam_break.yaml, dx = 0.02) to T = t √(2g/L) = 3, plain
+and with each named tank row's overrides; the front Z = x/L of
 :func:`sphkit.analysis.metrics.front_position` at T = 1, 1.5, 2, 2.5, 3 and its change
-from the default's.
+from the plain method's.
 """
 
 from __future__ import annotations
@@ -61,10 +65,12 @@ PAPER = KGC + ["density_filter.kind=shepard", "density_filter.every=30", "densit
 FO = ["diffusion.kind=fourtakas"]
 LATTICE = ["corrector.kind=lattice"]
 MC = ["diffusion.kind=molteni_colagrossi"]
+#: the base of every row: the shipped configs without their corrector and density diffusion
+PLAIN = ["corrector.kind=none", "diffusion.kind=none"]
 
 #: name → overrides of the tank at h = 1.3 dx
 TANK_ROWS = {
-    "default": [],
+    "plain": [],
     "no_viscosity": ["viscosity.kind=none"],
     "molteni_colagrossi": MC,
     "fourtakas": FO,
@@ -84,6 +90,7 @@ TANK_ROWS = {
     "lattice": LATTICE,
     "lattice+fourtakas": LATTICE + FO,
     "lattice+fourtakas_0.05": LATTICE + FO + ["diffusion.delta=0.05"],
+    "lattice+fourtakas_0.07": LATTICE + FO + ["diffusion.delta=0.07"],
     "lattice+fourtakas_0.03": LATTICE + FO + ["diffusion.delta=0.03"],
     "lattice+fourtakas+laminar_1e-3+alpha": LATTICE + FO + LAM_A + ["viscosity.nu=1e-3"],
     "paper": PAPER,
@@ -94,7 +101,7 @@ TANK_ROWS = {
 
 #: name → overrides of the dam break (dx = 0.01) for the cost of one evaluation
 COST_ROWS = {
-    "default (artificial α = 0.1)": [],
+    "plain (artificial α = 0.1)": [],
     "no viscosity": ["viscosity.kind=none"],
     "artificial α = 0.1, c̄ local": ["viscosity.sound_speed=local"],
     "laminar ν = 1e-3": LAM + ["viscosity.nu=1e-3"],
@@ -131,7 +138,7 @@ def tank(names) -> None:
         with tempfile.TemporaryDirectory() as tmp:
             out = Path(tmp) / "tank.nc"
             cfg = load_config(TANK, [f"output.path={out}", "run.threads=1", "run.progress=false",
-                                     "kernel.h_factor=1.3", *ov])
+                                     "kernel.h_factor=1.3", *PLAIN, *ov])
             H, g, W = cfg.case.depth, cfg.case.gravity, cfg.case.tank[0]
             assert abs(cfg.integrator.t_end - 20 * math.sqrt(H / g)) < 1e-3 * cfg.integrator.t_end
             sim = Simulation(cfg)
@@ -160,7 +167,7 @@ def _cost_round():
 
     sims = {}
     for name, ov in COST_ROWS.items():
-        cfg = load_config(DAM, ["case.dx=0.01", "run.threads=1", "output.path=unused.nc", *ov])
+        cfg = load_config(DAM, ["case.dx=0.01", "run.threads=1", "output.path=unused.nc", *PLAIN, *ov])
         sim = Simulation(cfg)
         pa = sim.particles
         rng = np.random.default_rng(1)
@@ -206,13 +213,13 @@ def front(names) -> None:
     T_end = 3.0
     t_end = T_end / math.sqrt(2 * g / L)
     T_at = np.array([1.0, 1.5, 2.0, 2.5, 3.0])
-    rows = {"default": []} | {n: TANK_ROWS[n] for n in names}
+    rows = {"plain": []} | {n: TANK_ROWS[n] for n in names}
     result = {}
     for name, ov in rows.items():
         with tempfile.TemporaryDirectory() as tmp:
             out = Path(tmp) / "dam.nc"
             cfg = load_config(DAM, [f"output.path={out}", "run.threads=1", "run.progress=false",
-                                    f"integrator.t_end={t_end}", f"output.every={t_end / 30}", *ov])
+                                    f"integrator.t_end={t_end}", f"output.every={t_end / 30}", *PLAIN, *ov])
             sim = Simulation(cfg)
             t0 = time.perf_counter()
             sim.run(progress=False)
@@ -223,7 +230,7 @@ def front(names) -> None:
             ds.close()
         result[name] = {"overrides": ov, "T": T_at.tolist(), "Z": np.interp(T_at, T, Z).tolist(),
                         "wall_s": wall, "steps": sim.step_count}
-    base = np.array(result["default"]["Z"])
+    base = np.array(result["plain"]["Z"])
     for name, row in result.items():
         row["dZ"] = (np.array(row["Z"]) - base).tolist()
         print(name, " ".join(f"T={t:g}: Z={z:.4f} ({d:+.4f})" for t, z, d in zip(row["T"], row["Z"], row["dZ"])),

@@ -7,12 +7,14 @@
 #
 # Every boundary parameter the validation relies on is set explicitly (the values equal the
 # coupled_dynamic defaults: layers auto, cut-off Δd = 0.5 dx, repulsive row spacing 0.5 dx,
-# dummy fields by continuity, clamp at ρ0), so the validated setup does not follow a default.
+# dummy fields by continuity, clamp at ρ0), so the validated setup does not follow a default;
+# the density diffusion of dam_break.yaml is switched off (the paper has none).
 extends: dam_break.yaml
 name: dam_break_paper_method
 case:           {kind: dam_break_2d, dx: 0.01, column: [1.0, 2.0], tank: [4.0, 3.0]}
 kernel:         {kind: wendland_c2, h_factor: 1.3}
 corrector:      {kind: kgc, apply_to: both, min_det: 0.8}
+diffusion:      {kind: none}
 density_filter: {kind: shepard, every: 30, include_walls: true}
 boundary:       {kind: coupled_dynamic, layers: auto, cutoff: 0.5, repulsive_spacing: 0.5,
                  dummy_fields: continuity, clamp: true}

@@ -275,6 +275,11 @@ def test_jet_impact_case():
 
 
 # ----------------------------------------------------------------------------- compiled passes
+#: the kernel these wall tests' counts and sums were set for in the tank: h = 2 dx (the tank
+#: config ships h = 1.3 dx)
+H2 = "kernel.h_factor=2.0"
+
+
 def _sim(path, *overrides):
     from sphkit.engine import Simulation
 
@@ -286,7 +291,7 @@ def test_adami_wall_pressure_is_hydrostatic_and_ghost_velocity():
     """One evaluation under a still column: p_w = ρ0 g (H − y_w) to within 2 % (Adami et al.
     2012's extrapolation is exact for a linear pressure field); walls without fluid: p = 0, ρ = ρ0;
     no-slip ghost velocity v_w = −ṽ_fluid."""
-    sim = _sim(HYDROSTATIC, "boundary={kind: dummy, pressure: adami, velocity: no_slip}")
+    sim = _sim(HYDROSTATIC, "boundary={kind: dummy, pressure: adami, velocity: no_slip}", H2)
     pa, s = sim.particles, sim.scales
     cfg = sim.config
     Hd, g, W = cfg.case.depth, cfg.case.gravity, cfg.case.tank[0]
@@ -426,8 +431,8 @@ def test_dry_start_lowers_only_the_walls_that_dry_sites_reach(boundary):
     ρ0 times the kernel sum of the lattice half plane beside it; its pressure is
     p(ρ0) = 0, and the densities are not clamped back."""
     tall = "case.tank=[1.0, 1.0]"
-    ref = _sim(HYDROSTATIC, f"boundary={boundary.replace(', dry_start: true', '')}", tall)
-    sim = _sim(HYDROSTATIC, f"boundary={boundary}", tall)
+    ref = _sim(HYDROSTATIC, f"boundary={boundary.replace(', dry_start: true', '')}", tall, H2)
+    sim = _sim(HYDROSTATIC, f"boundary={boundary}", tall, H2)
     pa, s = sim.particles, sim.scales
     ra = ref.particles
     order = np.argsort(ra.pid)
@@ -445,7 +450,7 @@ def test_dry_start_lowers_only_the_walls_that_dry_sites_reach(boundary):
     i, k = np.meshgrid(np.arange(0, 4), np.arange(-4, 5))
     r = np.hypot((i + 1.0) * s.dx, k * s.dx)
     half_plane = (sim.plan.components["kernel"].w(r.ravel(), s.h, 2) * s.dx**2).sum()
-    assert 0.25 < half_plane < 0.4  # measured 0.3146 (Wendland C2, h = 1.3 dx)
+    assert 0.25 < half_plane < 0.4  # measured 0.3146 (Wendland C2, h = 2 dx)
     np.testing.assert_allclose(deficit, half_plane, rtol=1e-12)
     sim.integrator.step(sim, 1e-5)
     sim.update_pressure()

@@ -21,11 +21,11 @@ T_SCALE = math.sqrt(2 * G / L)  # T = t √(2g/L)
 T_CHECK = (1.0, 1.5, 2.0, 2.5)
 Z0 = 1.0  # initial front: the column's width L, in units of L
 #: upper bound on the travelled-distance error (Z − Z0) / (Z_ref − Z0) − 1 at each T: the
-#: measured lead over Martin & Moyce (+49.7, +30.0, +15.1, +11.4 % at dx = 0.02) plus 5
+#: measured lead over Martin & Moyce (+52.3, +31.4, +16.1, +12.4 % at dx = 0.02) plus 5
 #: percentage points. The lower bound is 0: the SPH column is released at once, the
 #: experiment's gate is not, so the SPH front leads at every T; a front behind the experiment
 #: is a regression (too much dissipation or wall friction).
-FRONT_LEAD_MAX = {1.0: 0.55, 1.5: 0.35, 2.0: 0.20, 2.5: 0.16}
+FRONT_LEAD_MAX = {1.0: 0.58, 1.5: 0.37, 2.0: 0.22, 2.5: 0.18}
 
 
 @pytest.fixture(scope="module")

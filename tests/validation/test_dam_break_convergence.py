@@ -14,7 +14,7 @@ docs/validation.md, "Convergence of the dam break"):
   the more; the change between successive levels shrinks. Asserted: a lead at every point, its
   RMS below the measured value plus 5 percentage points, growing with each refinement by less
   each time, the change between levels below 1.5× the measured one and, for the default, the
-  change from 0.02 to 0.01 below 0.9× the change from 0.04 to 0.02: the test fails if
+  change from 0.02 to 0.01 below 0.81× the change from 0.04 to 0.02: the test fails if
   refinement stops settling the front;
 * the column height at the closed wall stays near the experiment: RMS below 1.5× measured.
 
@@ -53,20 +53,20 @@ Z0 = 1.0
 
 #: upper bounds on the RMS of (Z − Z0) / (Z_ref − Z0) − 1 against Martin & Moyce over the
 #: window: measured + 5 percentage points
-MM_RMS_MAX = {("default", 0.04): 0.24, ("default", 0.02): 0.31, ("default", 0.01): 0.36,
+MM_RMS_MAX = {("default", 0.04): 0.25, ("default", 0.02): 0.33, ("default", 0.01): 0.37,
               ("paper_method", 0.04): 0.25, ("paper_method", 0.02): 0.32}
 #: the same against Koshizuka & Oka
-KO_RMS_MAX = {("default", 0.04): 0.18, ("default", 0.02): 0.25, ("default", 0.01): 0.30,
+KO_RMS_MAX = {("default", 0.04): 0.19, ("default", 0.02): 0.26, ("default", 0.01): 0.31,
               ("paper_method", 0.04): 0.19, ("paper_method", 0.02): 0.26}
 #: upper bounds on the RMS of η − η_ref (column height / 2a) against Martin & Moyce: 1.5× measured
-HEIGHT_RMS_MAX = {("default", 0.04): 0.063, ("default", 0.02): 0.054, ("default", 0.01): 0.054,
+HEIGHT_RMS_MAX = {("default", 0.04): 0.060, ("default", 0.02): 0.055, ("default", 0.01): 0.040,
                   ("paper_method", 0.04): 0.048, ("paper_method", 0.02): 0.047}
 #: upper bounds on the RMS difference [a] of the fronts at dx = 0.04 and 0.02 over the window's
 #: frames: 1.5× measured
-STEP_MAX = {"default": 0.105, "paper_method": 0.11}
+STEP_MAX = {"default": 0.12, "paper_method": 0.11}
 #: default: RMS difference 0.02 → 0.01 over that of 0.04 → 0.02; 1.5× the measured ratio would
 #: exceed 1 (a change that does not shrink), so the bound is the measured ratio + 0.22, below 1
-SETTLE_RATIO_MAX = 0.90
+SETTLE_RATIO_MAX = 0.81
 
 
 def _run(method, dx, tmp_path_factory):

@@ -1,8 +1,9 @@
 """Hydrostatic tank at t = 20 √(H/g) for every boundary model × gradient corrector
 (Adami, Hu & Adams 2012, J. Comput. Phys. 231:7057, §6; ``docs/physics.md`` §8 and §11).
 
-Still water of depth H = 0.5 m in a 1 m wide tank (``configs/hydrostatic_tank.yaml``: Wendland
-C2, h = 2 dx, dx = 0.02 m, Tait γ = 7, c0 = 10 √(gH), α = 0.1, predictor–corrector) starts
+Still water of depth H = 0.5 m in a 1 m wide tank (``configs/hydrostatic_tank.yaml`` with
+Wendland C2 at h = 2 dx and no density diffusion, so that the wall model and the corrector are
+the only differences: dx = 0.02 m, Tait γ = 7, c0 = 10 √(gH), α = 0.1, predictor–corrector) starts
 from the hydrostatic state and runs to t = 20 √(H/g) = 4.515 s. Reported for each run, against
 p = ρ0 g (H − y) in units of ρ0 g H: L1 and L∞ over the *interior* (fluid particles more than
 3 dx from the free surface and from the walls) and L∞ over every fluid particle more than 3 dx
@@ -62,6 +63,7 @@ def run_tank(model: str, corrector: str, out) -> dict:
 
     cfg = load_config(CONFIG, [
         f"boundary={MODELS[model]}", f"corrector.kind={corrector}", f"output.path={out}",
+        "kernel.h_factor=2.0", "diffusion.kind=none",
         "run.threads=1", "run.progress=false",
     ])
     H, g, W = cfg.case.depth, cfg.case.gravity, cfg.case.tank[0]

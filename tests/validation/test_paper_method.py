@@ -78,8 +78,10 @@ def paper_run(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def plain_run(tmp_path_factory):
-    # the plain method of configs/dam_break.yaml (no corrector, no filter, dummy walls), same dx
-    return _run(PLAIN, tmp_path_factory, "plain_method", T_FRONT, ["case.dx=0.01", "run.threads=2"])
+    # the plain method: configs/dam_break.yaml without its gradient correction and density
+    # diffusion (no corrector, no filter, no diffusion, dummy walls), same dx
+    return _run(PLAIN, tmp_path_factory, "plain_method", T_FRONT,
+                ["case.dx=0.01", "run.threads=2", "corrector.kind=none", "diffusion.kind=none"])
 
 
 def _front_errors(ds) -> dict[float, tuple[float, float, float]]:
@@ -168,8 +170,8 @@ def test_paper_method_front_against_martin_moyce(paper_run, validation_report):
 
 
 def test_paper_method_against_plain_method(paper_run, plain_run, validation_report):
-    """Front of the paper's method next to the plain method (dam_break.yaml: no corrector, no
-    filter, dummy walls) at dx = 0.01 m: both are reported; both must lead Martin & Moyce within
+    """Front of the paper's method next to the plain method (dam_break.yaml with no corrector,
+    no filter, no diffusion, dummy walls) at dx = 0.01 m: both are reported; both must lead Martin & Moyce within
     FRONT_LEAD_MAX, and their travelled distances must agree within METHOD_TOL (the surge is
     driven by gravity and inertia; a larger method-dependent difference would point at the
     boundary or corrector)."""

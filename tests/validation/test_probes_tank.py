@@ -44,10 +44,11 @@ def test_probes_in_the_still_tank(tmp_path, validation_report):
     level = (last["level"] - H) / dx
     validation_report({"pressure at depth H/2": f"{100 * mid:+.2f} %", "side sensor at depth 0.4 m": f"{100 * side:+.2f} %",
                        "floor force / weight − 1": f"{100 * floor:+.2f} %", "gauge − H": f"{level:+.4f} dx"})
-    # the fluid's pressure sits above ρ0 g d by a few per cent of ρ0 g H (measured: +1.06 %,
-    # +1.57 %, +1.86 %; docs/validation.md): one-sided bounds at the measured value + 1 point
-    assert 0.0 < mid < 0.02
-    assert 0.0 < side < 0.025
-    assert 0.0 < floor < 0.03
-    # measured +0.0013 dx
+    # measured −0.73 %, +1.71 %, +1.22 % (docs/validation.md): the point probe within the 1 %
+    # asked of it, the wall readings one-sided (the fluid's pressure next to a wall sits above
+    # ρ0 g d) at the measured value + 1 point
+    assert abs(mid) < 0.01
+    assert 0.0 < side < 0.027
+    assert 0.0 < floor < 0.022
+    # measured −0.026 dx
     assert abs(level) < 0.05

@@ -1,21 +1,22 @@
 """Quiet pressure at h = 1.3 dx: the hydrostatic tank (configs/hydrostatic_tank.yaml, dx = 0.02,
-Wendland C2 at h = 1.3 dx instead of the config's 2 dx) at t = 20 √(H/g) against
-p = ρ0 g (H − y), for three sets of kinds:
+Wendland C2 at h = 1.3 dx) at t = 20 √(H/g) against p = ρ0 g (H − y), for two sets of kinds
+other than the config's own (the lattice-normalised gradient with Fourtakas δ = 0.05, asserted
+by test_hydrostatic.py):
 
-* ``lattice``: the lattice-normalised gradient and Fourtakas density diffusion with δ = 0.05,
-  the artificial viscosity α = 0.1, the config's dummy walls (no extra pass: the cheapest set
-  that meets the targets and moves the dam-break front by ≤ 0.77 % of Z);
 * ``dummy``: kernel gradient correction, Fourtakas δ = 0.1 and the laminar viscosity
   ν = 1e-3 m² s-1 with α = 0.1, dummy walls;
 * ``paper_method``: the same with the paper's method (KGC + Shepard/30 + coupled_dynamic).
 
 Targets: interior L∞ ≤ 2 % of ρ0 g H, L∞ ≤ 3 % over every particle more than 3 dx below the
 surface. Measured (benchmarks/viscosity_cost.py tank, docs/validation.md "Quiet pressure at
-h = 1.3 dx"): 1.58 % / 2.19 % (lattice), 1.31 % / 1.31 % (dummy) and 1.01 % / 1.46 % (paper's
-method). Without diffusion the lattice gradient leaves 15.8 % / 21.2 %, Fourtakas without a
-correction 3.3 % / 4.1 % (a pressure bias growing with depth: the raw gradient at h = 1.3 dx
-is m = 0.974 times the true one), the paper's method without diffusion 1.62 % / 3.22 %.
+h = 1.3 dx"): 1.31 % / 1.31 % (dummy) and 1.01 % / 1.46 % (paper's method). Without diffusion
+the lattice gradient leaves 15.8 % / 21.2 %, Fourtakas without a correction 3.3 % / 4.1 % (a
+pressure bias growing with depth: the raw gradient at h = 1.3 dx is m = 0.974 times the true
+one), the paper's method without diffusion 1.62 % / 3.22 %.
 10–20 s of stepping and a compilation per case on one thread.
+
+The dam-break front of configs/dam_break.yaml is compared with the same run without its
+lattice gradient and density diffusion: the two may not move the front by more than 1 % of Z.
 """
 
 from __future__ import annotations
@@ -41,8 +42,9 @@ PAPER = ["density_filter.kind=shepard", "density_filter.every=30", "density_filt
          "boundary.repulsive_spacing=0.5", "boundary.dummy_fields=continuity", "boundary.clamp=true"]
 
 
-LATTICE = ["corrector.kind=lattice", "diffusion.kind=fourtakas", "diffusion.delta=0.05"]
-KINDS = {"lattice": LATTICE, "dummy": KGC + FOURTAKAS + LAMINAR, "paper_method": KGC + FOURTAKAS + LAMINAR + PAPER}
+#: configs/dam_break.yaml without the lattice gradient and the density diffusion
+PLAIN = ["corrector.kind=none", "diffusion.kind=none"]
+KINDS = {"dummy": KGC + FOURTAKAS + LAMINAR, "paper_method": KGC + FOURTAKAS + LAMINAR + PAPER}
 
 
 @pytest.mark.slow
@@ -68,16 +70,17 @@ def test_quiet_pressure_at_h_1_3_dx(tmp_path, validation_report, kinds):
 
 @pytest.mark.slow
 @pytest.mark.validation
-def test_lattice_kinds_keep_the_dam_break_front(tmp_path, validation_report):
-    """configs/dam_break.yaml (dx = 0.02) to T = t √(2g/L) = 3 with and without the ``lattice``
-    kinds: the front Z = x/L leads Martin & Moyce at every T, so a larger Z is worse; it may
-    not move forward by more than 1 % of Z at T = 1, 1.5, 2, 2.5, 3 (measured +0.53 … +0.77 %;
-    Fourtakas with δ = 0.1 instead: +0.91 … +1.08 %)."""
+def test_default_kinds_keep_the_dam_break_front(tmp_path, validation_report):
+    """configs/dam_break.yaml (dx = 0.02) to T = t √(2g/L) = 3 as shipped and without its
+    lattice gradient and density diffusion: the front Z = x/L leads Martin & Moyce at every T,
+    so a larger Z is worse; the shipped kinds may not move it forward by more than 1 % of Z at
+    T = 1, 1.5, 2, 2.5, 3 (measured +0.53 … +0.77 %; Fourtakas with δ = 0.1 instead: +0.91 …
+    +1.08 %)."""
     L, g = 1.0, 9.81
     t_end = 3.0 / math.sqrt(2 * g / L)
     T_at = np.array([1.0, 1.5, 2.0, 2.5, 3.0])
     Z = {}
-    for name, ov in {"default": [], "lattice": LATTICE}.items():
+    for name, ov in {"plain": PLAIN, "default": []}.items():
         out = tmp_path / f"{name}.nc"
         cfg = load_config(DAM, [f"output.path={out}", "run.threads=1", f"integrator.t_end={t_end}",
                                 f"output.every={t_end / 30}", *ov])
@@ -85,6 +88,6 @@ def test_lattice_kinds_keep_the_dam_break_front(tmp_path, validation_report):
         ds = sphkit.open_run(out)
         Z[name] = np.interp(T_at, ds.time.values * math.sqrt(2 * g / L), front_position(ds) / L)
         ds.close()
-    rel = (Z["lattice"] - Z["default"]) / Z["default"]
+    rel = (Z["default"] - Z["plain"]) / Z["plain"]
     validation_report({f"dZ/Z at T={t:g}": f"{r:+.4f}" for t, r in zip(T_at, rel)})
     assert np.all(rel < 0.01), rel

@@ -189,11 +189,12 @@ def check_stable(cfg, ds, summary, monitor, aborted, band, report, t_end=None):
 #: with any small change of the method or the scene, hence the margin.
 DAM_CASES = {
     # name: (config, overrides, density band, marks); measured per step:
-    # default dx 0.01: −9.29 / +9.58 % (at the far-wall impact, T ≈ 3.0); 221 s on 1 thread
-    "default_dx0.01": ("dam_break.yaml", ["case.dx=0.01"], (-0.14, 0.15), [pytest.mark.slow]),
+    # default dx 0.01: −6.89 / +7.10 % (at the far-wall impact, T ≈ 3.0); 220–390 s on 1 thread
+    "default_dx0.01": ("dam_break.yaml", ["case.dx=0.01"], (-0.11, 0.11), [pytest.mark.slow]),
     # paper's method dx 0.01: −7.31 / +8.67 %; in the slow step as test_paper_method.py (frames, ±5 %)
     "paper_dx0.01": ("dam_break_paper_method.yaml", [], (-0.11, 0.13), [pytest.mark.slow, pytest.mark.long]),
-    # default dx 0.005: −9.89 / +11.38 %; 1 811 s on 1 thread (long)
+    # default dx 0.005: not measured with the lattice gradient and Fourtakas diffusion; without
+    # them −9.89 / +11.38 %, 1 811 s on 1 thread (long)
     "default_dx0.005": ("dam_break.yaml", ["case.dx=0.005"], (-0.15, 0.17), [pytest.mark.slow, pytest.mark.long]),
     # paper's method dx 0.005: −7.86 / +10.07 % (at the far-wall impact); 2 611 s on 1 thread (long)
     "paper_dx0.005": ("dam_break_paper_method.yaml", ["case.dx=0.005"], (-0.12, 0.15), [pytest.mark.slow, pytest.mark.long]),
@@ -210,8 +211,8 @@ def test_dam_break_stable_to_T8(name, tmp_path, validation_report):
 
 
 # ------------------------------------------------------------------------- hydrostatic tank
-#: measured per step: h = 1.3 dx +0.00 / +1.24 %, h = 2 dx +0.02 / +0.99 % (the +1 % is the
-#: hydrostatic compression at the bed, ρ0 g H / (ρ0 c0²)); 25 s and 19 s on 1 thread
+#: measured per step: h = 1.3 dx +0.01 / +1.01 %, h = 2 dx +0.02 / +0.99 % (the +1 % is the
+#: hydrostatic compression at the bed, ρ0 g H / (ρ0 c0²)); 22 s and 20 s on 1 thread
 TANK_BANDS = {1.3: (-0.01, 0.02), 2.0: (-0.01, 0.015)}
 
 

@@ -1,8 +1,9 @@
 # Dam-break impact on the far wall, the 2-D analogue of the experiment of Lobovský et al.
 # (2014, J. Fluids Struct. 48:407): a column 2H wide and H = 0.3 m high at the left wall of a
 # tank 5.37 H = 1.611 m long, pressure sensors on the far wall at 0.01 H, 0.1 H and 0.27 H
-# (4.5 mm faces, the experiment's sensor size). Default physics (as dam_break.yaml) at
-# dx = H/60; H/120 with `case.dx=0.0025`. t_end = 7 √(H/g): first impact at T = t √(g/H) ≈ 2.4,
+# (4.5 mm faces, the experiment's sensor size). The plain method (dam_break.yaml without its
+# lattice gradient and density diffusion: no corrector, no diffusion) at dx = H/60; H/120 with
+# `case.dx=0.0025`. t_end = 7 √(H/g): first impact at T = t √(g/H) ≈ 2.4,
 # the quasi-static phase T = 3 … 6. Comparison and convergence: docs/validation.md.
 name: dam_break_impact
 case:       {kind: dam_break_2d, dx: 0.005, column: [0.6, 0.3], tank: [1.611, 0.6]}

@@ -113,8 +113,8 @@ def paper_method(outdir, tmp, paper_run=None, plain_run=None):
     else:
         paper = sphkit.open_run(paper_run)
     if plain_run is None:
-        plain = run("configs/dam_break.yaml", ["case.dx=0.01", f"integrator.t_end={3.0 / Ts}",
-                                               f"output.every={0.1 / Ts}"], tmp)[1]
+        plain = run("configs/dam_break.yaml", ["case.dx=0.01", "corrector.kind=none", "diffusion.kind=none",
+                                               f"integrator.t_end={3.0 / Ts}", f"output.every={0.1 / Ts}"], tmp)[1]
     else:
         plain = sphkit.open_run(plain_run)
     fig, axs = plt.subplots(1, 3, figsize=(14, 4))
@@ -122,7 +122,7 @@ def paper_method(outdir, tmp, paper_run=None, plain_run=None):
     axs[0].fill_between(mm[:, 0], 0.8 * mm[:, 1], 1.2 * mm[:, 1], color="0.85", label="Martin & Moyce ± 20 %")
     axs[0].plot(mm[:, 0], mm[:, 1], "ks", mfc="none", label="Martin & Moyce 1952 (exp., n² = 2)")
     numbers = {}
-    for label, ds in (("plain (dummy walls, no KGC/filter)", plain),
+    for label, ds in (("plain (dummy walls, no corrector/filter/diffusion)", plain),
                       ("paper: KGC + Shepard/30 + coupled dynamic", paper)):
         T = ds.time.values * Ts
         Z = front_position(ds)
@@ -330,7 +330,7 @@ def dam_break_convergence(outdir, tmp, study=None):
             levels[:-1], [res[f"{method}+dx={dx:g}"]["front_diff_to_next"] for dx in levels[:-1]])
 
     fig, axs = plt.subplots(1, 3, figsize=(15, 6.2))
-    labels = {"default": "default (dummy walls)", "paper_method": "paper's method (KGC + Shepard/30 + CDSBT)"}
+    labels = {"default": "default (∇W/m + Fourtakas, dummy walls)", "paper_method": "paper's method (KGC + Shepard/30 + CDSBT)"}
     for method, colour in zip(CONV_METHODS, ("C0", "C1")):
         rows = [res[f"{method}+dx={dx:g}"] for dx in levels]
         dx = np.array(levels)

@@ -187,6 +187,7 @@ def cluster_study(tmp_path_factory):
     return path, out, records, logs
 
 
+@pytest.mark.slow  # a dask LocalCluster study, ~20 s: in CI's slow step
 def test_local_cluster_runs_every_variant_and_a_blow_up_is_a_result(cluster_study):
     path, out, records, logs = cluster_study
     assert any("local dask cluster, 2 worker slot(s) × 1 numba thread(s)" in line for line in logs)

@@ -12,6 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from sphkit.config import load_config
 from sphkit.engine import Simulation
@@ -86,6 +87,7 @@ def test_dam_break_domain_leaves_room_for_the_run_up_jet():
     assert DamBreak2D(dx=0.1, headroom=0.5).build(layers).domain_hi[1] == 3.5
 
 
+@pytest.mark.slow  # two full compilations of the passes, ~60 s: in CI's slow step
 def test_near_wall_loop_split_matches_single_loop(tmp_path):
     """Terms with ``pair_near_tags`` (the CDSBT and LJ wall forces) run only for fluid
     particles with such a neighbour among their candidates; every other particle takes a
@@ -136,6 +138,7 @@ def test_stage_breakdown_counts_the_builds_a_step_does(tmp_path):
     assert sim.output is None  # the timing writer is closed again
 
 
+@pytest.mark.slow  # a 3-D compilation and an O(N²) sum, ~20 s: in CI's slow step
 def test_3d_continuity_rates_equal_a_brute_force_sum(tmp_path):
     """The 3-D rates pass (spread-block particle loop, row windows, wall rows without fluid
     skipped) gives every fluid and wall particle the continuity rate Dρ_i = Σ_j m_j v_ij·∇W_ij

@@ -404,6 +404,7 @@ def sharpest_corner(region) -> float:
     return hi
 
 
+@pytest.mark.slow  # 25 packings, ~20 s: in CI's slow step
 @given(star_polygons(), origins)
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 def test_packed_kernel_sum_on_random_polygons(region, origin):

@@ -50,6 +50,7 @@ def _rates_at(sim, rho, vel_of_pid):
     return acc, pa.pid[pa.tag == FLUID]
 
 
+@pytest.mark.slow  # ~20 s of compilation: in CI's slow step
 def test_local_sound_speed_in_the_rates_pass():
     """With every density at ρ = ρ0·2^(1/3) (Tait γ = 7: c = 2 c0 for every particle) the
     local-c̄ viscous acceleration is twice the c0 one: a_local − a_inviscid = 2 (a_c0 − a_inviscid)

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from sphkit.analysis.metrics import (decay_rate, front_position, hydrostatic_errors, interp_reference,
+from sphkit.analysis.metrics import (decay_rate, front_position, hydrostatic_errors, impact_sensor_summary,
+                                     interp_reference, window_means,
                                      particles_inside_walls, particles_over_walls, poiseuille_velocity_error,
                                      taylor_green_velocity_error)
 from sphkit.particles import DUMMY, FLUID
@@ -279,3 +280,44 @@ def test_poiseuille_velocity_error_against_the_series():
     # the series at t = 0 is the fluid at rest, and tends to the parabola
     np.testing.assert_allclose(case.exact_velocity(y, 0.0, nu), 0.0, atol=1e-6 * scale)
     np.testing.assert_allclose(case.exact_velocity(y, 50.0, nu), case.force * y * (1e-3 - y) / (2 * nu), rtol=1e-9)
+
+
+def test_window_means_of_a_linear_signal_on_uneven_samples():
+    # v = 2 + 3 t: the mean over [t, t + w] is v(t + w/2), whatever the sampling
+    t = np.array([0.0, 0.1, 0.15, 0.4, 0.45, 0.9, 1.0])
+    start, means = window_means(t, 2 + 3 * t, 0.3)
+    np.testing.assert_allclose(start, t[t <= 0.7])
+    np.testing.assert_allclose(means, 2 + 3 * (start + 0.15), rtol=1e-12)
+
+
+def test_window_means_of_a_pulse_and_nan_samples():
+    # a 1 ms pulse of height 10 sampled every 0.1 ms, then dry (NaN = 0): the largest 1 ms
+    # mean is the pulse's height only for the window that covers it, a 2 ms window halves it
+    t = np.arange(0, 0.01 + 1e-12, 1e-4)
+    v = np.where((t >= 0.002) & (t <= 0.003 + 1e-12), 10.0, np.nan)
+    _, m1 = window_means(t, v, 1e-3)
+    _, m2 = window_means(t, v, 2e-3)
+    assert m1.max() == pytest.approx(10.0, rel=1e-9)
+    # the 2 ms window holds the pulse and its two 0.1 ms linear ramps: (10 + 1) × 1e-3 / 2e-3
+    assert m2.max() == pytest.approx(5.5, rel=1e-9)
+    assert np.isfinite(m1).all() and m1.min() == 0.0
+    with pytest.raises(ValueError, match="width"):
+        window_means(t, v, 0.0)
+
+
+def test_impact_sensor_summary_on_a_made_record():
+    # T = t / 0.5: dry until T = 1, a 1 ms peak of 8, a plateau of 1 from T = 2 with a 1 ms dip
+    # to −0.5 at T = 4, in units of 100 Pa
+    t = np.arange(0.0, 3.5, 1e-4)
+    T = t / 0.5
+    p = np.where(T < 2, 0.0, 1.0)
+    p[(t >= 0.5) & (t < 0.501)] = 8.0
+    p[(t >= 2.0) & (t < 2.001)] = -0.5
+    p[T < 1] = np.nan
+    s = impact_sensor_summary(t, 100.0 * p, pressure_scale=100.0, time_scale=0.5)
+    assert s["first_wet"] == pytest.approx(1.0, abs=1e-3)
+    assert s["peak"] == pytest.approx(8.0, rel=0.1)
+    assert s["least"] == pytest.approx(-0.5, abs=0.15)
+    assert s["least_any"] == pytest.approx(-0.5, abs=0.15)
+    # the mean over T = 3…6 is the plateau less the dip's 1 ms of −1.5 in 1.5 s
+    assert s["mean"] == pytest.approx(1.0 - 1.5e-3 / 1.5, abs=2e-4)

@@ -147,3 +147,63 @@ def poiseuille_velocity_error(ds, frame: int, case, nu: float) -> tuple[float, f
     err = np.abs(ds.velocity.values[frame][fl][:, 0] - case.exact_velocity(pos[:, 1], t, nu))
     scale = case.force * case.width ** 2 / (8.0 * nu)
     return float(np.sqrt((err ** 2).mean()) / scale), float(err.max() / scale)
+
+
+def window_means(time: np.ndarray, values: np.ndarray, width: float) -> tuple[np.ndarray, np.ndarray]:
+    """Means of a sampled signal over the windows [t_k, t_k + ``width``] [s] that start at each
+    sample time t_k and end inside the record: (t_k, mean) arrays. The signal is taken as
+    piecewise linear between samples (trapezoidal integration), so the means do not depend on
+    uneven sampling; NaN samples (a dry point probe) count as 0."""
+    t = np.asarray(time, float)
+    v = np.nan_to_num(np.asarray(values, float))
+    if t.size < 2 or width <= 0:
+        raise ValueError(f"window_means needs at least two samples and width > 0, got {t.size} "
+                         f"samples and width = {width!r}")
+    integral = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))])
+    start = t[t + width <= t[-1] * (1 + 1e-12)]
+    end = start + width
+    # the integral at an end time inside a sample interval: the trapezoid of the linear signal
+    k = np.clip(np.searchsorted(t, end, side="right") - 1, 0, t.size - 2)
+    s = (end - t[k]) / (t[k + 1] - t[k])
+    v_end = v[k] + s * (v[k + 1] - v[k])
+    at_end = integral[k] + 0.5 * (v[k] + v_end) * (end - t[k])
+    at_start = integral[: start.size]
+    return start, (at_end - at_start) / width
+
+
+def _time_average(t: np.ndarray, v: np.ndarray) -> float:
+    """Trapezoidal time-average of samples ``v`` at times ``t``; nan with fewer than two."""
+    if t.size < 2:
+        return math.nan
+    return float(np.sum(0.5 * (v[1:] + v[:-1]) * np.diff(t)) / (t[-1] - t[0]))
+
+
+def impact_sensor_summary(time: np.ndarray, pressure: np.ndarray, *, pressure_scale: float,
+                          time_scale: float, quasi_static: tuple[float, float] = (3.0, 6.0),
+                          width: float = 1e-3, wet: float = 0.05) -> dict[str, float]:
+    """Figures of a wall sensor's pressure record in an impact (the dam-break impact of
+    configs/dam_break_impact.yaml; Lobovský et al. 2014 report the same), in units of
+    ``pressure_scale`` [Pa] (e.g. ρ0 g H) and of dimensionless time T = t / ``time_scale``
+    [s] (e.g. √(H/g)):
+
+    * ``first_wet``: the first T at which the sensor reads more than ``wet`` [-];
+    * ``peak``: the largest mean over ``width`` [s] (a sensor's response time; 1 ms);
+    * ``mean``: the time-average over T in ``quasi_static``;
+    * ``least``: the least ``width``-mean whose window lies in ``quasi_static``;
+    * ``least_any``: the least ``width``-mean of the whole record (tension after the impact).
+    NaN samples count as 0."""
+    t = np.asarray(time, float)
+    p = np.nan_to_num(np.asarray(pressure, float)) / pressure_scale
+    T = t / time_scale
+    start, means = window_means(t, p, width)
+    T0, T1 = quasi_static
+    in_window = (T >= T0) & (T <= T1)
+    win_means = means[(start / time_scale >= T0) & ((start + width) / time_scale <= T1)]
+    wet_at = np.flatnonzero(p > wet)
+    return {
+        "first_wet": float(T[wet_at[0]]) if wet_at.size else math.nan,
+        "peak": float(means.max()),
+        "mean": _time_average(T[in_window], p[in_window]),
+        "least": float(win_means.min()) if win_means.size else math.nan,
+        "least_any": float(means.min()),
+    }

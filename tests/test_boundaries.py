@@ -207,6 +207,7 @@ MODELS = {
     "repulsive": "{kind: repulsive}",
     "cdsbt": "{kind: coupled_dynamic}",
     "cdsbt_interp": "{kind: coupled_dynamic, dummy_fields: interpolate}",
+    "cdsbt_adami": "{kind: coupled_dynamic, dummy_fields: adami}",
 }
 #: (lj_force, cdsbt_force, wall pre-pass, ghost velocity, continuity-evolved walls)
 EXPECT = {
@@ -217,6 +218,7 @@ EXPECT = {
     "repulsive": (True, False, False, False, False),
     "cdsbt": (False, True, True, False, True),
     "cdsbt_interp": (False, True, True, False, False),
+    "cdsbt_adami": (False, True, True, False, False),
 }
 
 
@@ -234,6 +236,8 @@ def test_plan_contains_only_the_selected_model(model):
     assert ("walls (dummy): continuity" in text) == cont
     assert ("Adami et al. 2012, p_w" in text) == model.startswith("adami")
     assert ("eos_density(pw, ep)" in src) == (model.startswith("adami") or cd)
+    # Adami's hydrostatic term g·Σ ρ_f x_wf W in the wall pass of the models that use it
+    assert ("sg_0 += rho[j] * x_ij_0 * w" in src) == (model.startswith("adami") or model == "cdsbt_adami")
     names = [p.func for p in plan.pass_source.extra_passes if p.phase != "integrate"]
     assert names == (["wall_fields_pass"] if pre else [])
     if ghost:

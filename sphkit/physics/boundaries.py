@@ -508,6 +508,10 @@ class CoupledDynamic(Boundary):
       equation over their fluid neighbours, p = EOS(ρ), ρ ≥ ρ0 if ``clamp``.
     * ``interpolate``: p_D = Σ_f p_f W_Df / Σ_f W_Df (Adami's formula without the gravity term),
       ρ_D = EOS⁻¹(p_D); p ≥ 0 if ``clamp``; p = 0, ρ = ρ0 without fluid neighbours.
+    * ``adami``: Adami, Hu & Adams (2012) JCP 231:7057, eq. 27 with a_w = 0, for the dummies and
+      the repulsive row: p_D = [Σ_f p_f W_Df + g·Σ_f ρ_f x_Df W_Df] / Σ_f W_Df, ρ_D = EOS⁻¹(p_D);
+      p ≥ 0 if ``clamp``. The dummies then carry the fluid's pressure continued into the wall,
+      so their pressure is a wall load (docs/validation.md, "Dam-break impact on the far wall").
 
     ``cutoff`` Δd = 0.5 dx (default), the resting distance of the first fluid row from the face
     row, so χ = 0 at rest and the force acts only on fluid that approaches closer than its
@@ -529,12 +533,12 @@ class CoupledDynamic(Boundary):
                           "0.5 = the resting distance of the first fluid row from the face row")
     repulsive_spacing: float = Field(0.5, gt=0.05, le=2.0,
                                      description="spacing of the repulsive row on the face, in units of dx [-]")
-    dummy_fields: Literal["continuity", "interpolate"] = Field(
+    dummy_fields: Literal["continuity", "interpolate", "adami"] = Field(
         "continuity", description="dummy density/pressure: 'continuity' = evolved by the "
         "continuity equation (DBC-like); 'interpolate' = Shepard-interpolated fluid pressure, "
-        "ρ = EOS⁻¹(p)")
+        "ρ = EOS⁻¹(p); 'adami' = the same with Adami's hydrostatic term g·Σ ρ_f x_Df W / Σ W")
     clamp: bool = Field(True, description="continuity: clamp dummy density at ρ0 from below "
-                        "(with dry_start: their pressure, p(max(ρ, ρ0))); interpolate: clamp "
+                        "(with dry_start: their pressure, p(max(ρ, ρ0))); interpolate, adami: clamp "
                         "interpolated pressure at 0 from below [-]")
     dry_start: bool = Field(False, description="dummy_fields: continuity with clamp only: " + _DRY_START_DOC)
 
@@ -559,7 +563,7 @@ class CoupledDynamic(Boundary):
         from sphkit.physics.wcsph import Term, import_line
 
         cp = self.force_params(scales)
-        interp = self.dummy_fields == "interpolate"
+        interp = self.dummy_fields != "continuity"
         return [Term(
             name="coupled_dynamic_walls",
             description=f"CDSBT soft wall force 0.01 c0² χ f(η) x/r² (Liu, Shao & Chang 2012; "
@@ -571,7 +575,8 @@ class CoupledDynamic(Boundary):
             code={"fluid_pair_pre": _repulsive_pair("cdsbt_force", "cdp")},
             branch_free=True,
             pair_near_tags=("REPULSIVE",),
-            passes=(_cdsbt_wall_fields_pass(interp, self.clamp, scales.dim, scales.periodic),),
+            passes=(_cdsbt_wall_fields_pass(interp, self.clamp, scales.dim, scales.periodic,
+                                            gravity=self.dummy_fields == "adami"),),
             continuity_tags=() if interp else ("DUMMY",),
         )] + ([_dummy_continuity_term(True, name="coupled_dynamic_dry_start")] if self.dry_start else [])
 
@@ -586,19 +591,22 @@ class CoupledDynamic(Boundary):
         return [face, *dummy_layers(self.n_dummy_layers(support_radius, dx), dx, DUMMY)]
 
 
-def _cdsbt_wall_fields_pass(interpolate: bool, clamp: bool, dim: int, periodic: tuple[float, ...] = ()):
+def _cdsbt_wall_fields_pass(interpolate: bool, clamp: bool, dim: int, periodic: tuple[float, ...] = (),
+                            gravity: bool = False):
     """The ``wall_fields`` pass of :class:`CoupledDynamic`: p = Σ_f p_f W/Σ_f W (Shepard
-    interpolation of the fluid pressure), ρ = EOS⁻¹(p), for the repulsive face row and, with
-    ``interpolate``, the dummies too; p ≥ 0 with ``clamp``; ``dim`` the dimension of the pass,
-    ``periodic`` the periods [m] of its axes (0: not periodic)."""
+    interpolation of the fluid pressure) or, with ``gravity``, Adami et al. (2012) eq. 27
+    p = [Σ_f p_f W + g·Σ_f ρ_f x_wf W]/Σ_f W; ρ = EOS⁻¹(p), for the repulsive face row and,
+    with ``interpolate``, the dummies too; p ≥ 0 with ``clamp``; ``dim`` the dimension of the
+    pass, ``periodic`` the periods [m] of its axes (0: not periodic)."""
     from sphkit.physics.wcsph import PassSpec
 
     i_filter = "tag[i] == REPULSIVE or tag[i] == DUMMY" if interpolate else "tag[i] == REPULSIVE"
-    src, args = _wall_pass(i_filter, "shepard", gravity=False, ghost_velocity=False, clamp=clamp, dim=dim,
-                           periodic=periodic)
+    src, args = _wall_pass(i_filter, "adami" if gravity else "shepard", gravity=gravity, ghost_velocity=False,
+                           clamp=clamp, dim=dim, periodic=periodic)
     who = "repulsive row and dummies" if interpolate else "repulsive row"
+    formula = "[Σ_f p_f W + g·Σ_f ρ_f x_wf W]/Σ_f W" if gravity else "Σ_f p_f W/Σ_f W"
     return PassSpec("wall fields", WALL_PASS, src, args, "wall_fields",
-                    f"CDSBT {who}: p = Σ_f p_f W/Σ_f W, ρ = EOS⁻¹(p)" + (", p ≥ 0" if clamp else ""))
+                    f"CDSBT {who}: p = {formula}, ρ = EOS⁻¹(p)" + (", p ≥ 0" if clamp else ""))
 
 
 @hookimpl

@@ -1,6 +1,8 @@
 """Cost of probes sampled every step: the dam-break impact (configs/dam_break_impact.yaml) at
 a coarse dx, run without probes and with its 5 probes (3 wall sensors, the far-wall force, a
-gauge), alternated, one thread; the ratio of the medians of the stepping wall time.
+gauge), alternated, one thread; the ratio of the medians of the stepping wall time. The
+method is pinned to the one the recorded results were measured with: no gradient correction,
+no density diffusion, continuity dummy walls.
 
     NUMBA_NUM_THREADS=1 python benchmarks/probe_cost.py [--dx 0.005] [--t-end 0.1] [--repeats 5]
 
@@ -30,6 +32,8 @@ def run(with_probes: bool, dx: float, t_end: float, out: Path) -> dict:
     data["integrator"]["t_end"] = t_end
     data["output"].update(every=t_end, path=str(out), checkpoint_every=0)
     data["run"] = {"threads": 1, "progress": False}
+    data.update(corrector={"kind": "none"}, diffusion={"kind": "none"},
+                boundary={"kind": "dummy", "layers": "auto", "clamp": True})
     if not with_probes:
         data.pop("probes")
     sim = Simulation(validate_config(data), overwrite=True)

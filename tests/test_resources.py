@@ -52,10 +52,11 @@ def assert_counts_close(e, exact, tol=COUNT_TOLERANCE):
 # ----------------------------------------------------------------------------- a runaway spacing
 def test_a_runaway_spacing_is_estimated_in_no_time_and_refused():
     cfg = config("dam_break.yaml", "case.dx=1e-9")
+    estimate_resources(config("dam_break.yaml"))  # what the estimate imports is loaded before the clock starts
     t0 = time.perf_counter()
     e = estimate_resources(cfg)
     elapsed = time.perf_counter() - t0
-    assert elapsed < 1.0  # measured 0.02–0.06 s
+    assert elapsed < 1.0  # measured 0.02–0.06 s; building the 2e18 particles would never end
     assert e.n_total > 1e17  # 2 m² of water at (1e-9 m)² per particle: 2e18
     assert not e.exact and e.n_fluid == 2 * 10**18
     assert e.memory_bytes > 100 * e.n_total and e.disk_bytes > e.n_frames * 50 * e.n_total

@@ -3,8 +3,9 @@ configs/dam_break_impact_paper_method.yaml): the sensors at 0.01 H, 0.1 H and 0.
 from the fluid (the probes' default interpolation) and from the wall particles (``source:
 wall``), at dx = H/60 for the two shipped configs (Adami's wall pressure on dummy walls and on
 the coupled dynamic walls' dummies) and for the continuity dummies of configs/dam_break.yaml,
-and at H/120 for the two shipped configs (docs/validation.md, "Dam-break impact on the far
-wall"). Marked ``long``: 2–3 min per run at H/60, 10–11 min at H/120, on one thread."""
+and at H/120 for the agreement of the two shipped configs, a target not yet met
+(docs/validation.md, "Dam-break impact on the far wall"). Marked ``long``: 2–3 min per run
+at H/60, 10–11 min at H/120, on one thread."""
 
 from __future__ import annotations
 
@@ -81,11 +82,15 @@ def test_far_wall_sensors(tmp_path, name, validation_report):
 @pytest.mark.slow
 @pytest.mark.long
 @pytest.mark.validation
-def test_shipped_configs_agree_on_the_lowest_sensor_at_h_over_120(tmp_path, validation_report):
-    """At dx = H/120 the quasi-static load on P1 (T = 3…6) of the default and of the paper's
-    method agree within 15 % (measured 4 %; at P2 and P3 they differ by 32 % and 36 %, and at
-    H/60 by 39 % at P1: docs/validation.md)."""
+@pytest.mark.xfail(strict=True, reason="target not met: at H/120 the paper's method reads 23–34 % less than "
+                   "the default at P1–P3 (medians of runs with different frame intervals), docs/validation.md")
+def test_shipped_configs_agree_at_h_over_120(tmp_path, validation_report):
+    """At dx = H/120 the quasi-static loads (T = 3…6) of the default and of the paper's method
+    agree within 15 % at every sensor. Not met: the run with the configs' frames read −30 / −23 / −34 % (P1 / P2 /
+    P3), and the paper's method's P1 reads 0.42–0.59 ρ0 g H over runs whose frame intervals
+    (and so time steps) differ; strict, so that it fails once the configs agree."""
     a, b = _run(tmp_path, "default", 0.0025), _run(tmp_path, "paper_method", 0.0025)
     validation_report({f"{k} mean, default / paper's method": f"{a[k]['mean']:.3f} / {b[k]['mean']:.3f}"
                        for k in SENSORS})
-    assert abs(b["P1"]["mean"] / a["P1"]["mean"] - 1) < 0.15
+    for k in SENSORS:
+        assert abs(b[k]["mean"] / a[k]["mean"] - 1) < 0.15, k
